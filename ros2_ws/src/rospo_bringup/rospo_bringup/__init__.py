@@ -1,0 +1,1 @@
+"""Process launcher and configuration helpers of rospo."""

@@ -1,0 +1,1 @@
+"""rospo: decentralized estimation of an unknown planar load pushed by a team of robots."""

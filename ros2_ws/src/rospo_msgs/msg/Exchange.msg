@@ -1,0 +1,13 @@
+# What robot i sends its graph neighbours after computing sample k.
+# Size grows with the robot's degree only, never with the number of robots.
+
+std_msgs/Header header        # stamp of sample k; frame_id "world"
+uint32 agent_id
+uint64 sample                 # k
+uint32 degree                 # |N_i|, for the Metropolis weights
+float64[2] velocity           # v_i(k), contact velocity, world frame, m/s
+float64[2] centroid           # z_i estimate (p_i - p_G) after sample k, m
+float64 omega                 # own rate estimate, rad/s (NaN until known)
+uint32[] edge_ids             # neighbour j of each edge estimate below
+float64[] edge_z              # own z_ij estimate per neighbour, x then y (NaN until known)
+float64[3] flow               # cumulative consensus sums: mean-force x, y, torque term
