@@ -10,4 +10,4 @@ float64[2] centroid           # z_i estimate (p_i - p_G) after sample k, m
 float64 omega                 # own rate estimate, rad/s (NaN until known)
 uint32[] edge_ids             # neighbour j of each edge estimate below
 float64[] edge_z              # own z_ij estimate per neighbour, x then y (NaN until known)
-float64[3] flow               # cumulative consensus sums: mean-force x, y, torque term
+float64[] flow                # running sums of the cascaded consensus: per stage mean-force x, y, torque term

@@ -1,0 +1,221 @@
+"""One robot's estimator: stages 1-11 driven by its own samples and its neighbours' messages.
+
+Timing, the same in the network runner and on the ROS graph: the robot handles its input
+samples in order; when it handles sample k it has the newest message of each neighbour (in
+lockstep, the one that neighbour sent after sample k-1). Relative quantities pair the
+neighbour's velocity with the robot's own velocity of the same stamp, so stages 1-4 and 6
+describe sample k-1 and stage 5 turns them forward by omega*Ts.
+"""
+import math
+from collections import deque
+from collections.abc import Mapping
+
+from .average_consensus import AverageConsensus
+from .centroid import CentroidConsensus, agreed_edge
+from .edge import EdgeEstimator
+from .graph import metropolis_weight
+from .mass import MassEstimator
+from .messages import (NAN, STAGE_CENTROID, STAGE_COM_VELOCITY, STAGE_DIRECTION, STAGE_LENGTH,
+                       STAGE_MASS, STAGE_MEAN_FORCE, STAGE_OBSERVER, STAGE_RATE,
+                       STAGE_RELATIVE_POSITION, STAGE_RELATIVE_VELOCITY, STAGE_TORQUE,
+                       Estimate, ExchangeMessage, Measurement)
+from .observer import LoadObserver
+from .params import EstimatorParams
+from .planar import rotate
+
+NAN2 = (NAN, NAN)
+_HISTORY = 64   # own velocities kept for pairing with late neighbour messages
+# Channels of the agreement average after the three of stages 7-8: weights and weighted values.
+_AGREED = ("w_observer", "inertia", "z_c_x", "z_c_y", "w_mass", "mass")
+
+
+class AgentEstimator:
+    def __init__(self, agent_id: int, neighbors, params: EstimatorParams):
+        neighbors = tuple(sorted(int(j) for j in neighbors))
+        if not neighbors and params.num_agents > 1:
+            raise ValueError(f"agent {agent_id} has no neighbours in a team of {params.num_agents}")
+        if agent_id in neighbors:
+            raise ValueError(f"agent {agent_id} lists itself as a neighbour")
+        self.agent_id = int(agent_id)
+        self.neighbors = neighbors
+        self.params = p = params
+        self.ts_ns = int(round(p.sample_time * 1e9))
+        self.timeout_ns = int(round(p.neighbor_timeout * 1e9))
+        self.edges = {j: EdgeEstimator(p.sample_time, p.direction_threshold, p.direction_gain,
+                                       p.samples(p.length_window), p.length_limit,
+                                       p.length_settle_tol, p.samples(p.length_settle_time))
+                      for j in neighbors}
+        self.centroid = CentroidConsensus(p.sample_time, p.rotate_centroid)
+        self.consensus = AverageConsensus(3 + len(_AGREED), p.consensus_order)
+        self.observer: LoadObserver | None = None
+        self._wrench_history: deque[tuple[tuple[float, float], float]] = deque(maxlen=p.observer_input_delay + 1)
+        self.mass = MassEstimator(p.sample_time, p.samples(p.mass_window), p.mass_friction, p.mass_memory)
+        self.omega = NAN
+        self._raw = [0.0] * len(_AGREED)     # own outputs fed to the agreement average
+        self.sample = 0                      # input samples handled (accepted or rejected)
+        self.rejected_samples = 0
+        self.rejected_messages = 0
+        self._last_stamp: int | None = None
+        self._history: deque[tuple[int, tuple[float, float]]] = deque(maxlen=_HISTORY)
+        self._latest: dict[int, ExchangeMessage] = {}
+        self._edge_stamp: dict[int, int] = {}
+        self._sent: ExchangeMessage | None = None
+        self._kinematics_since: int | None = None
+        self._observer_since: int | None = None
+
+    # -- inputs ---------------------------------------------------------------------------------
+    def _accept_messages(self, inbox: Mapping[int, ExchangeMessage]) -> None:
+        for j, msg in inbox.items():
+            if msg is None or msg is self._latest.get(j):
+                continue
+            previous = self._latest.get(j)
+            if (j not in self.edges or msg.agent_id != j or msg.problem() is not None
+                    or (previous is not None and msg.stamp_ns < previous.stamp_ns)):
+                self.rejected_messages += 1
+                continue
+            self._latest[j] = msg
+
+    def _live(self, stamp_ns: int) -> list[tuple[int, ExchangeMessage]]:
+        return [(j, m) for j, m in self._latest.items() if stamp_ns - m.stamp_ns <= self.timeout_ns]
+
+    def _own_velocity(self, stamp_ns: int) -> tuple[float, float] | None:
+        for stamp, velocity in reversed(self._history):
+            if stamp == stamp_ns:
+                return velocity
+            if stamp < stamp_ns:
+                return None
+        return None
+
+    # -- the step -------------------------------------------------------------------------------
+    def step(self, measurement: Measurement, inbox: Mapping[int, ExchangeMessage]) -> tuple[ExchangeMessage, Estimate | None]:
+        """Handle one input sample. A rejected sample leaves every estimate as it was."""
+        k = self.sample
+        self.sample += 1
+        self._accept_messages(inbox)
+        if measurement.problem() is not None or (self._last_stamp is not None
+                                                 and measurement.stamp_ns <= self._last_stamp):
+            self.rejected_samples += 1
+            if self._sent is None:      # stamp 0: "no data yet", never paired, never live
+                return self._message(k, 0, (0.0, 0.0)), None
+            return self._sent.repeated(k), None
+        stamp = measurement.stamp_ns
+        self._last_stamp = stamp
+        p = self.params
+        live = self._live(stamp)
+
+        # Stages 1-4 and 6 on each edge, pairing velocities of the same stamp.
+        for j, msg in live:
+            last = self._edge_stamp.get(j)
+            if last is not None and msg.stamp_ns <= last:
+                continue
+            own = self._own_velocity(msg.stamp_ns)
+            if own is None:
+                continue
+            edge = self.edges[j]
+            if last is not None and msg.stamp_ns - last != self.ts_ns:
+                edge.gap()
+            edge.step((own[0] - msg.velocity[0], own[1] - msg.velocity[1]))
+            self._edge_stamp[j] = msg.stamp_ns
+        self._history.append((stamp, measurement.velocity))
+        rates = [e.omega for e in self.edges.values() if not math.isnan(e.length)]
+        self.omega = sum(rates) / len(rates) if rates else NAN
+        omega = 0.0 if math.isnan(self.omega) else self.omega
+
+        # Stage 5: centroid consensus on agreed edge vectors.
+        degree = len(self.neighbors)
+        sent = self._sent
+        terms = []
+        if sent is not None:
+            for j, msg in live:
+                theirs = msg.edge(self.agent_id)
+                own_edge = sent.edge(j)
+                if theirs is None or own_edge is None:
+                    continue
+                weight = metropolis_weight(degree, msg.degree)
+                terms.append((weight, msg.centroid,
+                              agreed_edge(own_edge, theirs, self.edges[j].omega, p.sample_time)))
+        z_i = self.centroid.step(terms, omega)
+
+        # Stages 7-8: dynamic average consensus of f_i and of z_i x f_i + tau_i.
+        fx, fy = measurement.force
+        torque_term = z_i[0] * fy - z_i[1] * fx + measurement.torque
+        flows = [(metropolis_weight(degree, m.degree), m.flow) for _, m in live]
+        mean = self.consensus.step([fx, fy, torque_term, *self._raw], flows)
+        n = p.num_agents
+        total_force = (n * mean[0], n * mean[1])          # f~ = n f_mean (n known, as the thesis)
+        total_torque = n * mean[2]
+
+        kinematics = bool(self.edges) and all(e.settled for e in self.edges.values())
+        if kinematics and self._kinematics_since is None:
+            self._kinematics_since = stamp
+        if not self.edges:                    # a lone robot: the contact point is the centroid
+            kinematics = False
+
+        # Stage 9: observer of z_C and J, once the kinematic stages settled.
+        if (self.observer is None and self._kinematics_since is not None
+                and stamp - self._kinematics_since >= p.observer_delay * 1e9):
+            self.observer = LoadObserver(p.sample_time, p.observer_ke, p.observer_k, p.observer_friction,
+                                         p.observer_friction_gain, p.initial_inertia, omega)
+            self._observer_since = stamp
+        z_c = NAN2
+        v_c = NAN2
+        inertia = NAN
+        # The rate describes sample k-1 and the forces act from one sample to the next, so the
+        # observer gets the wrench of observer_input_delay samples back, and z_C is turned forward.
+        self._wrench_history.append((total_force, total_torque))
+        if self.observer is not None:
+            held_force, held_torque = self._wrench_history[0]
+            self.observer.step(omega, held_force, held_torque)
+            inertia = self.observer.inertia
+            z_c = rotate(self.observer.com_offset, omega * p.sample_time)
+            # Stage 10: v_C = v_i - omega Q (z_i + z_C).
+            rx, ry = z_i[0] + z_c[0], z_i[1] + z_c[1]
+            vx, vy = measurement.velocity
+            v_c = (vx + omega * ry, vy - omega * rx)
+            # Stage 11: the mass, once z_C has had time to settle.
+            if stamp - self._observer_since >= p.mass_delay * 1e9:
+                self.mass.step(v_c, total_force)
+
+        own_mass = self.mass.mass
+        if self.observer is not None:
+            w_obs, w_mass = 1.0, 0.0 if math.isnan(own_mass) else 1.0
+            self._raw = [w_obs, inertia, z_c[0], z_c[1], w_mass, w_mass * own_mass if w_mass else 0.0]
+        mass = own_mass
+        if p.agreement and self.observer is not None:
+            # Averages of the robots' own outputs, each weighted by whether it has one yet.
+            _, _, _, aw, aj, azx, azy, amw, am = mean
+            if aw > 0.5 / n:
+                inertia, z_c = aj / aw, (azx / aw, azy / aw)
+            if not math.isnan(own_mass) and amw > 0.5 / n:
+                mass = am / amw
+
+        ready = STAGE_MEAN_FORCE
+        if self._edge_stamp:
+            ready |= STAGE_RELATIVE_VELOCITY | STAGE_DIRECTION
+        if kinematics:
+            ready |= STAGE_LENGTH | STAGE_RELATIVE_POSITION | STAGE_CENTROID | STAGE_TORQUE
+        if rates:
+            ready |= STAGE_RATE
+        if self.observer is not None:
+            ready |= STAGE_OBSERVER | STAGE_COM_VELOCITY
+        if not math.isnan(mass):
+            ready |= STAGE_MASS
+        estimate = Estimate(
+            agent_id=self.agent_id, sample=k, stamp_ns=stamp,
+            mass=mass, inertia=inertia,
+            z_i=z_i if kinematics else NAN2, z_c=z_c, omega=self.omega, v_c=v_c,
+            stages_ready=ready, rejected_samples=self.rejected_samples,
+            rejected_messages=self.rejected_messages)
+        message = self._message(k, stamp, measurement.velocity)
+        self._sent = message
+        return message, estimate
+
+    def _message(self, k: int, stamp: int, velocity) -> ExchangeMessage:
+        edge_z = []
+        for j in self.neighbors:
+            position = self.edges[j].position
+            edge_z.extend(position if position is not None else NAN2)
+        return ExchangeMessage(
+            agent_id=self.agent_id, sample=k, stamp_ns=stamp, degree=len(self.neighbors),
+            velocity=tuple(velocity), centroid=self.centroid.value, omega=self.omega,
+            edge_ids=self.neighbors, edge_z=tuple(edge_z), flow=tuple(self.consensus.flow))

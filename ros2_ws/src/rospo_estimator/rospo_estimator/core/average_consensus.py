@@ -1,0 +1,45 @@
+"""Stages 7-8: discrete dynamic average consensus (Zhu & Martinez 2010), cascaded, in running-sum form.
+
+The textbook update x_i(k) = x_i(k-1) + sum_j W_ij (x_j(k-1) - x_i(k-1)) + r_i(k) - r_i(k-1)
+tracks the network mean of r_i with an error of order (r_i(k) - r_i(k-1)) / (1 - lambda_2(W)).
+On a rotating load that is several percent: each robot's force and torque term carries large
+parts that turn with the body and cancel only in the sum. Cascading m such stages, stage s
+averaging the output of stage s-1, keeps the sum exact at every stage and shrinks the error to
+order of the m-th difference of r (Zhu & Martinez' higher-order estimator).
+
+Each stage is written with running sums X_i(k) = sum_{l<=k} x_i(l):
+    x_i(k) = r_i(k) + sum_j W_ij (X_j(k-1) - X_i(k-1)),
+the same recursion when nothing is lost, but what robot j has sent is never lost: a missing
+message only delays its share until the next one arrives (as in robust ratio consensus over
+lossy links). The network sum equals sum r whenever every robot holds its neighbours' latest sums.
+"""
+
+
+class AverageConsensus:
+    def __init__(self, dimension: int, order: int = 1):
+        if order < 1:
+            raise ValueError(f"consensus order must be at least 1, got {order}")
+        self.dimension = dimension
+        self.order = order
+        self.value = [0.0] * dimension            # output of the last stage: the estimated mean
+        self.flow = [0.0] * (dimension * order)   # running sums of every stage, sent to neighbours
+
+    def step(self, reference: list[float], neighbor_flows: list[tuple[float, list[float]]]) -> list[float]:
+        """reference: r_i(k); neighbor_flows: (W_ij, flow of j's latest message) per live neighbour."""
+        dim = self.dimension
+        own = self.flow
+        flow = list(own)
+        value = list(reference)
+        for stage in range(self.order):
+            base = stage * dim
+            for d in range(dim):
+                c = base + d
+                x = value[d]
+                mine = own[c]
+                for weight, theirs in neighbor_flows:
+                    x += weight * (theirs[c] - mine)
+                value[d] = x
+                flow[c] = mine + x
+        self.value = value
+        self.flow = flow
+        return value

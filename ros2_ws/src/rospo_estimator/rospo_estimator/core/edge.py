@@ -1,0 +1,127 @@
+"""Stages 1-4 and 6 on one edge (i, j): relative velocity, direction, signed length, relative position, rate.
+
+The thesis fits d_ij with y_ij = -sign(omega) z_ij/|z_ij|, whose sign flips with omega, and then
+has to track that sign. Here the direction is unwrapped by continuity instead: e_ij is the
+measured direction or its opposite, whichever is nearer the previous e_ij turned by omega*Ts.
+e_ij is then body-fixed, z_ij = L e_ij with one constant signed length L, and
+    e(t) - e(t - W) = (1/L) * integral of z_ij dot over [t - W, t]
+holds exactly for any window W, through any sign change of omega. A least-squares fit of 1/L on
+that relation replaces the thesis' one-step difference (noise / signal ~ 1/(omega Ts)) and its
+sign tracker. The thesis' d_ij and y_ij are recovered as d = L s, y = s e with s = sign(e . y).
+
+Everything here uses only the two robots' velocities, and every operation is odd in them:
+robot j computes z_ji = -z_ij and omega_ji = omega_ij exactly, to the last bit.
+"""
+import math
+from collections import deque
+
+from .planar import Vec, rotate
+
+
+class EdgeEstimator:
+    def __init__(self, sample_time: float, direction_threshold: float, direction_gain: float,
+                 window_samples: int, length_limit: float, settle_tol: float, settle_samples: int):
+        self.ts = sample_time
+        self.threshold = direction_threshold
+        self.gain = direction_gain
+        self.window = window_samples
+        self.limit = length_limit
+        self.settle_tol = settle_tol
+        self.settle_samples = settle_samples
+        self.direction: Vec | None = None      # e_ij, unit, body-fixed
+        self.excited = False                   # |z_ij dot| above threshold at the last sample
+        self.omega = 0.0                       # omega from this edge, rad/s
+        self.length = math.nan                 # signed length L, m
+        self.settled = False
+        self._integral = (0.0, 0.0)            # running integral of z_ij dot (trapezoid)
+        self._last_rate: Vec | None = None
+        self._history = deque(maxlen=window_samples + 1)   # (e, integral) of consecutive excited samples
+        self._suu = 0.0                        # least squares sums for theta = 1/L
+        self._sue = 0.0
+        self._settle_ref = math.nan
+        self._settle_count = 0
+
+    @property
+    def position(self) -> Vec | None:
+        """z_ij = p_i - p_j once the length has settled, else None."""
+        if not self.settled:
+            return None
+        return (self.length * self.direction[0], self.length * self.direction[1])
+
+    @property
+    def signed_length(self) -> float:
+        """The thesis' d_ij = -sign(omega) |z_ij|."""
+        if math.isnan(self.length) or self.omega == 0.0:
+            return math.nan
+        return -math.copysign(abs(self.length), self.omega)
+
+    def gap(self) -> None:
+        """Samples were lost: the windowed relation needs consecutive samples again."""
+        self._history.clear()
+        self._last_rate = None
+
+    def step(self, rate: Vec) -> None:
+        """Consume z_ij dot = v_i - v_j of one sample (stage 1 is the caller's subtraction)."""
+        rx, ry = rate
+        speed = math.hypot(rx, ry)
+        predicted = None
+        if self.direction is not None:
+            predicted = rotate(self.direction, self.omega * self.ts)
+        if speed > self.threshold:
+            # Stage 2: the measured direction Q zdot/|zdot|, up to sign.
+            mx, my = -ry / speed, rx / speed
+            if predicted is None:
+                self.direction = (mx, my)
+            else:
+                if mx * predicted[0] + my * predicted[1] < 0.0:
+                    mx, my = -mx, -my
+                gx = predicted[0] + self.gain * (mx - predicted[0])
+                gy = predicted[1] + self.gain * (my - predicted[1])
+                norm = math.hypot(gx, gy)
+                self.direction = (gx / norm, gy / norm)
+            self.excited = True
+        else:
+            if predicted is not None:
+                self.direction = predicted
+            self.excited = False
+            self._history.clear()
+
+        last = self._last_rate
+        if last is not None:
+            half = 0.5 * self.ts
+            self._integral = (self._integral[0] + half * (rx + last[0]),
+                              self._integral[1] + half * (ry + last[1]))
+        self._last_rate = rate
+        if self.excited:
+            self._history.append((self.direction, self._integral))
+            if len(self._history) > self.window:
+                self._fit_length()
+
+        # Stage 6 on this edge: omega_ij = -(z_ij . Q zdot) / |z_ij|^2 = -(e . Q zdot) / L.
+        if not math.isnan(self.length) and self.direction is not None:
+            ex, ey = self.direction
+            self.omega = -(ex * -ry + ey * rx) / self.length
+
+    def _fit_length(self) -> None:
+        (e0x, e0y), (i0x, i0y) = self._history[0]
+        (e1x, e1y), (i1x, i1y) = self._history[-1]
+        ux, uy = i1x - i0x, i1y - i0y
+        dx, dy = e1x - e0x, e1y - e0y
+        self._suu += ux * ux + uy * uy
+        self._sue += ux * dx + uy * dy
+        if self._sue == 0.0:
+            return
+        length = self._suu / self._sue
+        self.length = max(-self.limit, min(self.limit, length))
+        self._track_settling()
+
+    def _track_settling(self) -> None:
+        if self.settled:
+            return
+        if abs(self.length - self._settle_ref) <= self.settle_tol:
+            self._settle_count += 1
+            if self._settle_count >= self.settle_samples:
+                self.settled = True
+        else:
+            self._settle_ref = self.length
+            self._settle_count = 0

@@ -1,0 +1,9 @@
+"""The smooth sign used for Coulomb friction, shared by the estimator and the simulator."""
+import math
+
+RATE_EPS = 0.05    # rad/s: below this the Coulomb torque fades out
+SPEED_EPS = 0.02   # m/s: below this the Coulomb force fades out
+
+
+def smooth_sign(value: float, eps: float) -> float:
+    return math.tanh(value / eps)

@@ -1,0 +1,100 @@
+"""What flows in and out of one robot's estimator. The ROS messages carry exactly these fields.
+
+Stamps are integer nanoseconds, as in builtin_interfaces/Time, so that a value survives a trip
+through DDS or a bag bit for bit.
+"""
+import math
+from dataclasses import dataclass
+
+NAN = math.nan
+
+
+@dataclass(frozen=True)
+class Measurement:
+    """Robot i's own sample: contact-point velocity, applied force and torque, world frame."""
+    stamp_ns: int
+    velocity: tuple[float, float]
+    force: tuple[float, float]
+    torque: float = 0.0
+
+    def problem(self) -> str | None:
+        values = (*self.velocity, *self.force, self.torque)
+        if not all(math.isfinite(v) for v in values):
+            return "non-finite value"
+        return None
+
+
+@dataclass(frozen=True)
+class ExchangeMessage:
+    """What robot i sends its neighbours after handling input sample number `sample`.
+
+    stamp_ns is the stamp of the data inside: after a rejected input the robot repeats its last
+    data under the new sample number, so that lockstep neighbours are never left waiting.
+    """
+    agent_id: int
+    sample: int
+    stamp_ns: int
+    degree: int
+    velocity: tuple[float, float]
+    centroid: tuple[float, float]
+    omega: float
+    edge_ids: tuple[int, ...]
+    edge_z: tuple[float, ...]          # x, y per edge, NaN until known
+    flow: tuple[float, ...]            # running sums of the cascaded force and torque consensus
+
+    def edge(self, neighbor: int) -> tuple[float, float] | None:
+        try:
+            index = self.edge_ids.index(neighbor)
+        except ValueError:
+            return None
+        x, y = self.edge_z[2 * index], self.edge_z[2 * index + 1]
+        if math.isnan(x) or math.isnan(y):
+            return None
+        return (x, y)
+
+    def problem(self) -> str | None:
+        values = (*self.velocity, *self.centroid, *self.flow)
+        if not all(math.isfinite(v) for v in values):
+            return "non-finite value"
+        if len(self.edge_z) != 2 * len(self.edge_ids):
+            return "edge_z does not match edge_ids"
+        if any(math.isinf(v) for v in self.edge_z) or math.isinf(self.omega):
+            return "infinite value"
+        if self.degree < 1:
+            return "degree below 1"
+        return None
+
+    def repeated(self, sample: int) -> "ExchangeMessage":
+        return ExchangeMessage(self.agent_id, sample, self.stamp_ns, self.degree, self.velocity,
+                               self.centroid, self.omega, self.edge_ids, self.edge_z, self.flow)
+
+
+# Bits of Estimate.stages_ready: bit s-1 for stage s.
+STAGE_RELATIVE_VELOCITY = 1 << 0
+STAGE_DIRECTION = 1 << 1
+STAGE_LENGTH = 1 << 2
+STAGE_RELATIVE_POSITION = 1 << 3
+STAGE_CENTROID = 1 << 4
+STAGE_RATE = 1 << 5
+STAGE_MEAN_FORCE = 1 << 6
+STAGE_TORQUE = 1 << 7
+STAGE_OBSERVER = 1 << 8
+STAGE_COM_VELOCITY = 1 << 9
+STAGE_MASS = 1 << 10
+
+
+@dataclass(frozen=True)
+class Estimate:
+    """Robot i's estimate for one input sample; NaN where not estimated yet."""
+    agent_id: int
+    sample: int
+    stamp_ns: int
+    mass: float
+    inertia: float
+    z_i: tuple[float, float]
+    z_c: tuple[float, float]
+    omega: float
+    v_c: tuple[float, float]
+    stages_ready: int
+    rejected_samples: int
+    rejected_messages: int

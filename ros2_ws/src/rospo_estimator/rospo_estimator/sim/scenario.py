@@ -1,0 +1,73 @@
+"""Scenarios: the ROSPO platform of the thesis, ideal and as a motion-capture lab sees it."""
+import math
+from dataclasses import dataclass, field, replace
+
+HZ_TO_RAD_S = 2.0 * math.pi
+THESIS_THRUST_COEFFICIENT_HZ = 6.5e-4                       # N / Hz^2 (thesis section 3.4.3)
+THRUST_COEFFICIENT = THESIS_THRUST_COEFFICIENT_HZ / HZ_TO_RAD_S ** 2   # N / (rad/s)^2
+
+
+@dataclass(frozen=True)
+class Friction:
+    viscous: float = 0.0          # N s/m on the CoM velocity
+    coulomb: float = 0.0          # N
+    rot_viscous: float = 0.0      # N m s on omega
+    rot_coulomb: float = 0.0      # N m
+
+
+@dataclass(frozen=True)
+class Noise:
+    position: float = 0.0         # m, motion capture, every marker
+    yaw: float = 0.0              # rad, platform yaw
+    platform_velocity: float = 0.0   # m/s, platform twist linear
+    platform_rate: float = 0.0       # rad/s, platform twist angular
+    turret_velocity: float = 0.0     # m/s, contact-point twist (noisier: turret markers only)
+    rotor_relative: float = 0.0      # fraction of the rotor speed
+    servo: float = 0.0               # rad
+
+
+@dataclass(frozen=True)
+class Scenario:
+    name: str
+    mass: float
+    inertia: float
+    # Contact points in the body frame, relative to the CoM, m.
+    turret_positions: tuple[tuple[float, float], ...]
+    edges: tuple[tuple[int, int], ...]
+    thrust_coefficient: float = THRUST_COEFFICIENT
+    duration: float = 90.0
+    rate_hz: float = 100.0
+    substeps: int = 10
+    friction: Friction = field(default_factory=Friction)
+    noise: Noise = field(default_factory=Noise)
+    seed: int = 1
+    # Operator: omega keeps one sign until this time, then net force and torque vary freely.
+    one_sign_until: float = 30.0
+
+    @property
+    def num_turrets(self) -> int:
+        return len(self.turret_positions)
+
+    def with_(self, **changes) -> "Scenario":
+        return replace(self, **changes)
+
+
+def _polar(radius_cm: float, angle_deg: float) -> tuple[float, float]:
+    a = math.radians(angle_deg)
+    return (radius_cm / 100.0 * math.cos(a), radius_cm / 100.0 * math.sin(a))
+
+
+# Table 3.1: turrets 42, 39, 41, 41 cm from the CoM, 5.35 kg, 0.6156 kg m^2; path graph of fig. 3.3.
+ROSPO_TURRETS = (_polar(42, 40), _polar(39, 135), _polar(41, 222), _polar(41, 318))
+ROSPO_EDGES = ((1, 2), (2, 3), (3, 4))
+
+ROSPO_IDEAL = Scenario(name="rospo_ideal", mass=5.35, inertia=0.6156,
+                       turret_positions=ROSPO_TURRETS, edges=ROSPO_EDGES)
+
+MOCAP_LAB_NOISE = Noise(position=0.0005, yaw=0.002, platform_velocity=0.005, platform_rate=0.01,
+                        turret_velocity=0.01, rotor_relative=0.01, servo=0.01)
+WHEEL_FRICTION = Friction(viscous=1.5, coulomb=0.4, rot_viscous=0.22, rot_coulomb=0.03)
+
+ROSPO_NOISY = ROSPO_IDEAL.with_(name="rospo_noisy", noise=MOCAP_LAB_NOISE, friction=WHEEL_FRICTION)
+
+SCENARIOS = {s.name: s for s in (ROSPO_IDEAL, ROSPO_NOISY)}

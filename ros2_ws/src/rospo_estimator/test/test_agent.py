@@ -1,0 +1,68 @@
+"""One robot's estimator: bad input is rejected, counted, and changes nothing."""
+import dataclasses
+import math
+
+import pytest
+
+from conftest import simulated
+from rospo_estimator.core.graph import Graph, GraphError
+from rospo_estimator.core.messages import Measurement
+from rospo_estimator.core.network import NetworkRunner
+from rospo_estimator.core.params import EstimatorParams
+from rospo_estimator.sim.inputs import agent_samples
+
+GRAPH = Graph.build([1, 2, 3, 4], [[1, 2], [2, 3], [3, 4]])
+PARAMS = EstimatorParams(num_agents=4)
+
+
+def numbers(estimate):
+    d = dataclasses.asdict(estimate)
+    for key in ("sample", "rejected_samples", "rejected_messages"):
+        d.pop(key)
+    return d
+
+
+@pytest.mark.parametrize("bad", [
+    lambda m: dataclasses.replace(m, stamp_ns=m.stamp_ns + 5_000_000, velocity=(math.nan, 0.0)),
+    lambda m: dataclasses.replace(m, stamp_ns=m.stamp_ns + 5_000_000, force=(0.0, math.inf)),
+    lambda m: dataclasses.replace(m, stamp_ns=m.stamp_ns + 5_000_000, torque=-math.inf),
+    lambda m: dataclasses.replace(m, stamp_ns=m.stamp_ns - 30_000_000),                  # stale
+    lambda m: m,                                                                           # repeated
+], ids=["nan-velocity", "inf-force", "inf-torque", "stale", "repeated"])
+def test_bad_sample_is_rejected_counted_and_changes_nothing(bad):
+    samples = agent_samples(simulated("rospo_noisy"))[:2500]
+    clean, dirty = NetworkRunner(GRAPH, PARAMS), NetworkRunner(GRAPH, PARAMS)
+    for k, sample in enumerate(samples):
+        clean_out = clean.step(sample)
+        dirty_out = dirty.step(sample)
+        if k == 2000:
+            # Robot 2 gets one bad sample after sample k: it must act as if it never came.
+            message, estimate = dirty.agents[2].step(bad(sample[2]), {})
+            assert estimate is None
+            assert message.stamp_ns == sample[2].stamp_ns       # it repeats its last data
+    for a in GRAPH.agents:
+        assert numbers(dirty_out[a]) == numbers(clean_out[a])
+    assert dirty_out[2].rejected_samples == 1
+    assert clean_out[2].rejected_samples == 0
+
+
+def test_graph_and_agent_list_must_match():
+    with pytest.raises(GraphError, match="do not match"):
+        NetworkRunner(GRAPH, PARAMS, agent_ids=[1, 2, 3])
+    with pytest.raises(GraphError, match="num_agents"):
+        NetworkRunner(GRAPH, EstimatorParams(num_agents=5))
+
+
+def test_non_finite_neighbour_message_is_rejected():
+    net = NetworkRunner(GRAPH, PARAMS)
+    samples = agent_samples(simulated("rospo_ideal"))[:3]
+    net.step(samples[0])
+    poisoned = dataclasses.replace(net.messages[1], flow=(math.nan,) * 9)
+    _, estimate = net.agents[2].step(samples[1][2], {1: poisoned, 3: net.messages[3]})
+    assert estimate.rejected_messages == 1
+
+
+def test_lone_rejected_first_sample_says_no_data():
+    net = NetworkRunner(GRAPH, PARAMS)
+    message, estimate = net.agents[1].step(Measurement(10, (math.nan, 0.0), (0.0, 0.0)), {})
+    assert estimate is None and message.stamp_ns == 0

@@ -1,0 +1,62 @@
+"""End to end: the network of four robots on the simulated ROSPO platform, against the truth."""
+import numpy as np
+import pytest
+
+from conftest import simulated
+from rospo_estimator.core.graph import Graph
+from rospo_estimator.core.network import NetworkRunner
+from rospo_estimator.core.params import EstimatorParams
+from rospo_estimator.evaluation import agent_metrics, estimate_arrays, spread
+from rospo_estimator.sim.inputs import agent_samples
+from rospo_estimator.sim.reference import truth_reference
+
+
+def run(name):
+    traj = simulated(name)
+    graph = Graph.build(range(1, 5), traj.scenario.edges)
+    net = NetworkRunner(graph, EstimatorParams(num_agents=4, sample_time=1 / traj.scenario.rate_hz))
+    results = net.run(agent_samples(traj))
+    columns = {a: estimate_arrays([r[a] for r in results]) for a in graph.agents}
+    ref = truth_reference(traj)
+    return columns, {a: agent_metrics(columns[a], ref, a) for a in graph.agents}
+
+
+@pytest.fixture(scope="module")
+def ideal():
+    return run("rospo_ideal")
+
+
+@pytest.fixture(scope="module")
+def noisy():
+    return run("rospo_noisy")
+
+
+def test_ideal_scenario_meets_the_accuracy_targets(ideal):
+    _, metrics = ideal
+    for agent, m in metrics.items():
+        assert m["mass"]["final_error"] < 0.02, (agent, m["mass"])
+        assert m["inertia"]["final_error"] < 0.02, (agent, m["inertia"])
+        assert m["z_c"]["final_error"] < 0.01, (agent, m["z_c"])
+        assert m["omega"]["rms_error_last_third"] < 0.01, (agent, m["omega"])
+        assert m["v_c"]["rms_error_last_third"] < 0.01, (agent, m["v_c"])
+        assert m["z_i"]["rms_error_last_third"] < 0.01, (agent, m["z_i"])
+        for q in m.values():
+            assert q["valid_fraction_last_third"] == 1.0
+
+
+def test_noisy_frictional_scenario_meets_the_accuracy_targets(noisy):
+    _, metrics = noisy
+    for agent, m in metrics.items():
+        assert m["mass"]["final_error"] < 0.10, (agent, m["mass"])
+        assert m["inertia"]["final_error"] < 0.10, (agent, m["inertia"])
+        assert m["z_c"]["final_error"] < 0.03, (agent, m["z_c"])
+
+
+@pytest.mark.parametrize("scenario", ["ideal", "noisy"])
+def test_robots_agree_more_than_they_err(scenario, request):
+    columns, metrics = request.getfixturevalue(scenario)
+    for name in ("mass", "inertia", "z_c"):
+        mean_error = np.mean([m[name]["final_error"] for m in metrics.values()])
+        scale = np.mean([np.linalg.norm(np.atleast_1d(m[name]["final"])) for m in metrics.values()])
+        gap = spread(columns, name) / (scale if metrics[1][name]["relative"] else 1.0)
+        assert gap < max(0.5 * mean_error, 1e-3), (name, gap, mean_error)
