@@ -4,7 +4,7 @@ import math
 
 import pytest
 
-from conftest import simulated
+from scenarios import simulated
 from rospo_estimator.core.graph import Graph, GraphError
 from rospo_estimator.core.messages import Measurement
 from rospo_estimator.core.network import NetworkRunner

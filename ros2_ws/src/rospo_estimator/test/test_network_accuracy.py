@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from conftest import simulated
+from scenarios import simulated
 from rospo_estimator.core.graph import Graph
 from rospo_estimator.core.network import NetworkRunner
 from rospo_estimator.core.params import EstimatorParams

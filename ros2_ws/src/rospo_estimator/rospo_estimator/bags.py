@@ -1,0 +1,117 @@
+"""Experiment bags (interfaces.md section 1) and estimate bags, read and written with rosbags (MCAP)."""
+import math
+from collections.abc import Iterator
+from pathlib import Path
+
+from rosbags.rosbag2 import Reader, Writer
+from rosbags.rosbag2.writer import CompressionFormat, CompressionMode, StoragePlugin
+from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+
+JOINT_STATES = "/rospo/joint_states"
+PLATFORM_POSE = "/rospo/mocap/platform/pose"
+PLATFORM_TWIST = "/rospo/mocap/platform/twist"
+POSE = "geometry_msgs/msg/PoseStamped"
+TWIST = "geometry_msgs/msg/TwistStamped"
+JOINT_STATE = "sensor_msgs/msg/JointState"
+LOAD_ESTIMATE = "rospo_msgs/msg/LoadEstimate"
+
+
+def turret_pose(turret: str) -> str:
+    return f"/rospo/mocap/{turret}/pose"
+
+
+def turret_twist(turret: str) -> str:
+    return f"/rospo/mocap/{turret}/twist"
+
+
+def _msg_dir() -> Path:
+    try:
+        from ament_index_python.packages import get_package_share_directory
+        return Path(get_package_share_directory("rospo_msgs")) / "msg"
+    except Exception:            # outside a ROS environment: the source tree
+        return Path(__file__).resolve().parents[2] / "rospo_msgs" / "msg"
+
+
+_TYPESTORE = None
+
+
+def typestore():
+    """Jazzy's types plus rospo_msgs, parsed from the package's own .msg files."""
+    global _TYPESTORE
+    if _TYPESTORE is None:
+        store = get_typestore(Stores.ROS2_JAZZY)
+        types = {}
+        for msg in sorted(_msg_dir().glob("*.msg")):
+            types.update(get_types_from_msg(msg.read_text(), f"rospo_msgs/msg/{msg.stem}"))
+        store.register(types)
+        _TYPESTORE = store
+    return _TYPESTORE
+
+
+def stamp_ns(header) -> int:
+    return int(header.stamp.sec) * 1_000_000_000 + int(header.stamp.nanosec)
+
+
+def header(ns: int, frame: str = "world"):
+    store = typestore()
+    Time = store.types["builtin_interfaces/msg/Time"]
+    Header = store.types["std_msgs/msg/Header"]
+    return Header(stamp=Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000), frame_id=frame)
+
+
+class BagWriter:
+    """An MCAP rosbag2 directory; connections are made on first use of a topic."""
+
+    def __init__(self, path, compress: bool = False):
+        self.store = typestore()
+        self._writer = Writer(Path(path), version=9, storage_plugin=StoragePlugin.MCAP)
+        if compress:   # zstd chunks inside the MCAP file: still plain MCAP storage for rosbag2
+            self._writer.set_compression(CompressionMode.STORAGE, CompressionFormat.ZSTD)
+        self._connections = {}
+
+    def __enter__(self):
+        self._writer.open()
+        return self
+
+    def __exit__(self, *exc):
+        self._writer.close()
+
+    def write(self, topic: str, msgtype: str, message, time_ns: int) -> None:
+        conn = self._connections.get(topic)
+        if conn is None:
+            conn = self._writer.add_connection(topic, msgtype, typestore=self.store)
+            self._connections[topic] = conn
+        self._writer.write(conn, time_ns, bytes(self.store.serialize_cdr(message, msgtype)))
+
+
+def read_messages(path, topics=None) -> Iterator[tuple[str, int, object]]:
+    """(topic, bag time ns, message) in bag order."""
+    store = typestore()
+    with Reader(Path(path)) as reader:
+        conns = [c for c in reader.connections if topics is None or c.topic in topics]
+        for conn, t, raw in reader.messages(connections=conns):
+            yield conn.topic, t, store.deserialize_cdr(raw, conn.msgtype)
+
+
+def bag_topics(path) -> dict[str, str]:
+    with Reader(Path(path)) as reader:
+        return {c.topic: c.msgtype for c in reader.connections}
+
+
+def estimate_message(estimate):
+    """A rospo_msgs/msg/LoadEstimate for a core Estimate."""
+    store = typestore()
+    Vector3 = store.types["geometry_msgs/msg/Vector3"]
+    Msg = store.types[LOAD_ESTIMATE]
+
+    def vec(v):
+        return Vector3(x=float(v[0]), y=float(v[1]), z=0.0)
+
+    return Msg(header=header(estimate.stamp_ns), agent_id=estimate.agent_id, mass=float(estimate.mass),
+               inertia=float(estimate.inertia), z_i=vec(estimate.z_i), z_c=vec(estimate.z_c),
+               omega=float(estimate.omega), v_c=vec(estimate.v_c), sample=estimate.sample,
+               stages_ready=estimate.stages_ready, rejected_samples=estimate.rejected_samples,
+               rejected_messages=estimate.rejected_messages)
+
+
+NAN = math.nan

@@ -1,0 +1,169 @@
+"""`scripts/rospo`: simulate, run offline, play through the ROS graph, evaluate, inspect topics."""
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+
+def _fail(message: str) -> "None":
+    print(f"rospo: {message}", file=sys.stderr)
+    raise SystemExit(2)
+
+
+def _sample_time(stamps_ns: np.ndarray) -> float:
+    if len(stamps_ns) < 2:
+        _fail("the experiment has fewer than two samples")
+    return float(np.median(np.diff(stamps_ns))) * 1e-9
+
+
+def load_setup(bag, platform_path, graph_path):
+    from .experiment import ExperimentError, check_bag
+    from .files import ConfigError, load_graph, load_platform
+    try:
+        platform = load_platform(platform_path)
+        graph = load_graph(graph_path)
+        if sorted(graph.agents) != list(range(1, len(platform.turrets) + 1)):
+            raise ConfigError(f"{graph_path}: agents {list(graph.agents)} do not match the "
+                              f"{len(platform.turrets)} turrets of {platform_path} (agent k drives turret k)")
+        check_bag(bag, platform)
+    except (ConfigError, ExperimentError) as exc:
+        _fail(str(exc))
+    return platform, graph
+
+
+def reference_for(bag, exp, platform, agents, truth=None):
+    from .report import mocap_reference, truth_file_reference
+    truth = Path(truth) if truth else Path(bag).parent / "truth.npz"
+    if truth.exists():
+        return truth_file_reference(truth, exp.stamps_ns, agents), f"simulator truth {truth}"
+    return (mocap_reference(exp, platform.reference_mass, platform.reference_inertia, agents),
+            "motion-capture poses and platform file (thesis 3.4)")
+
+
+def estimator_params(args, num_agents: int, sample_time: float):
+    from .core.params import EstimatorParams
+    from .params_io import params_file_overrides, parse_overrides
+    try:
+        overrides = params_file_overrides(args.params) if args.params else {}
+        overrides.update(parse_overrides(args.param))
+        return EstimatorParams(num_agents=num_agents, sample_time=sample_time, **overrides)
+    except (ValueError, TypeError, OSError) as exc:
+        _fail(str(exc))
+
+
+def cmd_simulate(args) -> None:
+    from .experiment import write_experiment
+    from .sim.platform import PlatformSimulator
+    from .sim.scenario import SCENARIOS
+    if args.scenario not in SCENARIOS:
+        _fail(f"unknown scenario {args.scenario!r}; known: {', '.join(SCENARIOS)}")
+    sc = SCENARIOS[args.scenario]
+    if args.duration:
+        sc = sc.with_(duration=args.duration)
+    if args.seed is not None:
+        sc = sc.with_(seed=args.seed)
+    out = Path(args.out)
+    if (out / "bag").exists():
+        _fail(f"{out / 'bag'} exists already; choose another --out")
+    traj = PlatformSimulator(sc).run()
+    bag = write_experiment(traj, out)
+    print(f"rospo: wrote {bag} ({len(traj.t)} samples at {sc.rate_hz:g} Hz), "
+          f"{out / 'platform.yaml'}, {out / 'graph.yaml'}, {out / 'truth.npz'}")
+
+
+def cmd_offline(args) -> None:
+    """The in-process network runner on a bag: the reference the ROS graph is checked against."""
+    from .core.network import NetworkRunner
+    from .experiment import read_experiment
+    from .report import evaluate, summary_table, write_estimates
+    platform, graph = load_setup(args.bag, args.platform, args.graph)
+    exp = read_experiment(args.bag, platform, graph)
+    params = estimator_params(args, len(graph.agents), _sample_time(exp.stamps_ns))
+    net = NetworkRunner(graph, params)
+    start = time.perf_counter()
+    per_agent = {a: [] for a in graph.agents}
+    for sample in exp.samples:
+        for a, est in net.step(sample).items():
+            per_agent[a].append(est)
+    elapsed = time.perf_counter() - start
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    if (out / "estimates").exists():
+        _fail(f"{out / 'estimates'} exists already; choose another --out")
+    write_estimates(out / "estimates", {a: [e for e in es if e is not None] for a, es in per_agent.items()})
+    ref, source = reference_for(args.bag, exp, platform, graph.agents, args.truth)
+    metrics = evaluate(per_agent, ref, out, extra={"mode": "offline", "reference_source": source,
+                                                   "wall_time_s": elapsed}, plots=not args.no_plots)
+    print(summary_table(metrics))
+    print(f"rospo: {len(exp.samples)} samples x {len(graph.agents)} agents in {elapsed:.1f} s; "
+          f"estimates, metrics.json and plots in {out}")
+
+
+def cmd_evaluate(args) -> None:
+    from .experiment import read_experiment
+    from .report import align, evaluate, read_estimates, summary_table
+    platform, graph = load_setup(args.bag, args.platform, args.graph)
+    exp = read_experiment(args.bag, platform, graph)
+    run = Path(args.run)
+    estimates = read_estimates(run / "estimates" if (run / "estimates").exists() else run)
+    if sorted(estimates) != sorted(graph.agents):
+        _fail(f"{run}: estimates of agents {sorted(estimates)}, graph has {list(graph.agents)}")
+    per_agent = {a: align(estimates[a], exp.stamps_ns) for a in graph.agents}
+    ref, source = reference_for(args.bag, exp, platform, graph.agents, args.truth)
+    out = Path(args.out) if args.out else run
+    metrics = evaluate(per_agent, ref, out, extra={"reference_source": source}, plots=not args.no_plots)
+    print(summary_table(metrics))
+    print(f"rospo: metrics.json and plots in {out}")
+
+
+def _common(p, bag=True):
+    if bag:
+        p.add_argument("bag", help="experiment bag directory (interfaces.md section 1)")
+        p.add_argument("--platform", required=True, help="platform YAML (section 2)")
+        p.add_argument("--graph", required=True, help="graph YAML (section 2)")
+    p.add_argument("--truth", help="truth.npz of a simulated experiment (default: beside the bag)")
+    p.add_argument("--no-plots", action="store_true", help="metrics.json only")
+
+
+def _params(p):
+    p.add_argument("--params", help="ROS 2 params file with estimator parameters")
+    p.add_argument("--param", action="append", metavar="NAME=VALUE", help="one estimator parameter")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="rospo", description=__doc__)
+    sub = parser.add_subparsers(dest="command", required=True)
+    p = sub.add_parser("simulate", help="write a simulated experiment: bag, platform, graph, truth")
+    p.add_argument("--scenario", default="rospo_noisy")
+    p.add_argument("--duration", type=float)
+    p.add_argument("--seed", type=int)
+    p.add_argument("--out", required=True)
+    p.set_defaults(func=cmd_simulate)
+    p = sub.add_parser("offline", help="run the in-process network of agents on a bag")
+    _common(p)
+    _params(p)
+    p.add_argument("--out", required=True)
+    p.set_defaults(func=cmd_offline)
+    p = sub.add_parser("evaluate", help="compare a run's estimates with the truth or references")
+    _common(p)
+    p.add_argument("run", help="run directory (holding estimates/) or estimate bag")
+    p.add_argument("--out", help="where metrics.json and plots go (default: the run directory)")
+    p.set_defaults(func=cmd_evaluate)
+    try:
+        from . import cli_ros
+        cli_ros.add_commands(sub, _common, _params)
+    except ImportError as exc:         # rclpy absent: offline commands still work
+        if "rclpy" not in str(exc) and "cli_ros" not in str(exc):
+            raise
+    return parser
+
+
+def main(argv=None) -> None:
+    args = build_parser().parse_args(argv)
+    args.func(args)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,89 @@
+"""Platform and graph files (interfaces.md section 2): loaded strictly, with one-line errors."""
+from dataclasses import dataclass
+from pathlib import Path
+
+import yaml
+
+from .core.graph import Graph, GraphError
+
+
+class ConfigError(ValueError):
+    """A platform or graph file that cannot be used as it is."""
+
+
+@dataclass(frozen=True)
+class Platform:
+    name: str
+    thrust_coefficient: float            # N per (rad/s)^2
+    turrets: tuple[str, ...]
+    servo_offsets: tuple[float, ...]
+    reference_mass: float | None = None     # evaluation only
+    reference_inertia: float | None = None
+
+
+def _load(path) -> dict:
+    path = Path(path)
+    try:
+        data = yaml.safe_load(path.read_text())
+    except FileNotFoundError:
+        raise ConfigError(f"{path}: no such file") from None
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"{path}: not valid YAML ({str(exc).splitlines()[0]})") from None
+    if not isinstance(data, dict):
+        raise ConfigError(f"{path}: expected a mapping at the top")
+    return data
+
+
+def _check_keys(where: str, section: dict, allowed: set[str]) -> None:
+    unknown = sorted(set(section) - allowed)
+    if unknown:
+        raise ConfigError(f"{where}: unknown key(s) {unknown}; allowed: {sorted(allowed)}")
+
+
+def load_platform(path) -> Platform:
+    data = _load(path)
+    if "platform" not in data:
+        raise ConfigError(f"{path}: no 'platform' section")
+    p = data["platform"]
+    _check_keys(f"{path}: platform", p, {"name", "thrust_coefficient", "turrets", "servo_offsets", "servo_calibration"})
+    try:
+        turrets = tuple(str(t) for t in p["turrets"])
+        k = float(p["thrust_coefficient"])
+    except KeyError as exc:
+        raise ConfigError(f"{path}: platform needs '{exc.args[0]}'") from None
+    if not turrets:
+        raise ConfigError(f"{path}: platform lists no turrets")
+    if not k > 0:
+        raise ConfigError(f"{path}: thrust_coefficient must be positive, got {k}")
+    offsets = tuple(float(o) for o in p.get("servo_offsets", [0.0] * len(turrets)))
+    if len(offsets) != len(turrets):
+        raise ConfigError(f"{path}: {len(offsets)} servo_offsets for {len(turrets)} turrets")
+    ref = data.get("reference") or {}
+    _check_keys(f"{path}: reference", ref, {"mass", "inertia"})
+    return Platform(str(p.get("name", "rospo")), k, turrets, offsets,
+                    ref.get("mass"), ref.get("inertia"))
+
+
+def load_graph(path) -> Graph:
+    data = _load(path)
+    if "graph" not in data:
+        raise ConfigError(f"{path}: no 'graph' section")
+    g = data["graph"]
+    _check_keys(f"{path}: graph", g, {"agents", "edges"})
+    try:
+        return Graph.build(g.get("agents", []), g.get("edges", []))
+    except GraphError as exc:
+        raise ConfigError(f"{path}: {exc}") from None
+
+
+def platform_yaml(platform: Platform) -> str:
+    doc = {"platform": {"name": platform.name, "thrust_coefficient": platform.thrust_coefficient,
+                        "turrets": list(platform.turrets), "servo_offsets": list(platform.servo_offsets)}}
+    if platform.reference_mass is not None:
+        doc["reference"] = {"mass": platform.reference_mass, "inertia": platform.reference_inertia}
+    return yaml.safe_dump(doc, sort_keys=False)
+
+
+def graph_yaml(graph: Graph) -> str:
+    return yaml.safe_dump({"graph": {"agents": list(graph.agents), "edges": [list(e) for e in graph.edges]}},
+                          sort_keys=False, default_flow_style=None)

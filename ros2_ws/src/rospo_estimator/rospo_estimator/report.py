@@ -1,0 +1,140 @@
+"""metrics.json and plots of a run: estimates per agent against the truth or the references of thesis 3.4."""
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+from . import bags
+from .core.messages import Estimate
+from .evaluation import Reference, agent_metrics, estimate_arrays, spread
+from .experiment import Experiment
+
+QUANTITIES = ("mass", "inertia", "z_c", "z_i", "omega", "v_c")
+
+
+def truth_file_reference(path, stamps_ns: np.ndarray, agents) -> Reference:
+    """The simulator's truth.npz, sampled at the experiment's stamps."""
+    truth = np.load(path)
+    index = np.searchsorted(truth["stamps_ns"], stamps_ns)
+    index = np.clip(index, 0, len(truth["stamps_ns"]) - 1)
+    if not np.array_equal(truth["stamps_ns"][index], stamps_ns):
+        raise ValueError(f"{path}: truth stamps do not cover the experiment's stamps")
+    t = (stamps_ns - stamps_ns[0]) * 1e-9
+    return Reference(t=t, mass=float(truth["mass"]), inertia=float(truth["inertia"]),
+                     z_c=truth["z_c"][index], z_i={a: truth["z_i"][index, a - 1] for a in agents},
+                     omega=truth["omega"][index], v_c=truth["v_c"][index])
+
+
+def mocap_reference(exp: Experiment, mass: float | None, inertia: float | None, agents) -> Reference:
+    """Thesis 3.4: z_i and z_C from the motion-capture poses, omega and v_C from the platform twist."""
+    centroid = exp.turret_positions.mean(axis=1)
+    t = (exp.stamps_ns - exp.stamps_ns[0]) * 1e-9
+    return Reference(t=t, mass=math.nan if mass is None else mass, inertia=math.nan if inertia is None else inertia,
+                     z_c=centroid - exp.platform_position,
+                     z_i={a: exp.turret_positions[:, a - 1] - centroid for a in agents},
+                     omega=exp.platform_twist[:, 2], v_c=exp.platform_twist[:, :2])
+
+
+def align(estimates: list[Estimate], stamps_ns: np.ndarray) -> list[Estimate | None]:
+    """One row per experiment sample, None where the agent published nothing for it."""
+    by_stamp = {e.stamp_ns: e for e in estimates}
+    return [by_stamp.get(int(s)) for s in stamps_ns]
+
+
+def write_estimates(path, per_agent: dict[int, list[Estimate]]) -> None:
+    rows = sorted((e.stamp_ns, a, e) for a, es in per_agent.items() for e in es)
+    with bags.BagWriter(path, compress=True) as w:
+        for stamp, a, e in rows:
+            w.write(f"/agent_{a}/estimate", bags.LOAD_ESTIMATE, bags.estimate_message(e), stamp)
+
+
+def read_estimates(path) -> dict[int, list[Estimate]]:
+    out: dict[int, list[Estimate]] = {}
+    for topic, _, m in bags.read_messages(path):
+        if not topic.endswith("/estimate"):
+            continue
+        e = Estimate(agent_id=m.agent_id, sample=m.sample, stamp_ns=bags.stamp_ns(m.header), mass=m.mass,
+                     inertia=m.inertia, z_i=(m.z_i.x, m.z_i.y), z_c=(m.z_c.x, m.z_c.y), omega=m.omega,
+                     v_c=(m.v_c.x, m.v_c.y), stages_ready=m.stages_ready, rejected_samples=m.rejected_samples,
+                     rejected_messages=m.rejected_messages)
+        out.setdefault(m.agent_id, []).append(e)
+    return out
+
+
+def _clean(value):
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, dict):
+        return {k: _clean(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_clean(v) for v in value]
+    return value
+
+
+def evaluate(per_agent: dict[int, list[Estimate | None]], ref: Reference, out_dir, extra=None, plots=True) -> dict:
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    columns = {a: estimate_arrays(rows) for a, rows in per_agent.items()}
+    metrics = {"agents": {str(a): agent_metrics(columns[a], ref, a) for a in sorted(columns)},
+               "spread": {q: spread(columns, q) for q in ("mass", "inertia", "z_c")},
+               "reference": {"mass": ref.mass, "inertia": ref.inertia},
+               "samples": len(ref.t)}
+    if extra:
+        metrics.update(extra)
+    (out / "metrics.json").write_text(json.dumps(_clean(metrics), indent=2) + "\n")
+    if plots:
+        _plots(columns, ref, out)
+    return metrics
+
+
+def _plots(columns, ref: Reference, out: Path) -> None:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    titles = {"mass": ("mass [kg]", "thesis fig. 5.15"), "inertia": ("inertia [kg m²]", "thesis fig. 5.6"),
+              "z_c": ("z_C [m]", "thesis fig. 5.5"), "z_i": ("z_i [m]", "thesis fig. 4.5"),
+              "omega": ("ω [rad/s]", "thesis fig. 4.7"), "v_c": ("v_C [m/s]", "thesis fig. 5.14")}
+    for name, (label, figure) in titles.items():
+        vector = name in ("z_c", "z_i", "v_c")
+        rows = 2 if vector else 1
+        fig, axes = plt.subplots(rows, 1, figsize=(9, 3.2 * rows), sharex=True, squeeze=False)
+        for axis in range(rows):
+            ax = axes[axis][0]
+            for a, cols in sorted(columns.items()):
+                y = cols[name][:, axis] if vector else cols[name]
+                ax.plot(ref.t, y, lw=0.8, label=f"agent {a}")
+            if name == "z_i":
+                for a in sorted(columns):
+                    ax.plot(ref.t, ref.z_i[a][:, axis], "k--", lw=0.6)
+            else:
+                target = getattr(ref, name)
+                target = np.full_like(ref.t, target) if np.ndim(target) == 0 else target
+                ax.plot(ref.t, target[:, axis] if vector else target, "k--", lw=1.0, label="reference")
+            ax.set_ylabel(label + ((" x", " y")[axis] if vector else ""))
+            ax.grid(alpha=0.3)
+        axes[0][0].set_title(f"{name}: every agent against its reference ({figure})")
+        axes[0][0].legend(loc="best", fontsize=7, ncol=3)
+        axes[-1][0].set_xlabel("time [s]")
+        fig.tight_layout()
+        fig.savefig(out / f"{name}.png", dpi=90)
+        plt.close(fig)
+
+
+def summary_table(metrics: dict) -> str:
+    lines = [f"{'agent':>5} {'mass err':>9} {'J err':>8} {'z_C err':>8} {'z_i rms':>8} {'ω rms':>8} {'v_C rms':>10}"]
+    for a, m in metrics["agents"].items():
+        def pct(q):
+            v = m[q]["final_error"]
+            return f"{100 * v:7.2f}%" if v is not None and math.isfinite(v) else "     n/a"
+
+        def cm(q, key="final_error", unit="cm"):
+            v = m[q][key]
+            return f"{100 * v:6.2f}{unit}" if v is not None and math.isfinite(v) else "     n/a"
+
+        om = m["omega"]["rms_error_last_third"]
+        oms = f"{om:8.4f}" if om is not None and math.isfinite(om) else "     n/a"
+        lines.append(f"{a:>5} {pct('mass'):>9} {pct('inertia'):>8} {cm('z_c'):>8} "
+                     f"{cm('z_i', 'rms_error_last_third'):>8} {oms:>8} {cm('v_c', 'rms_error_last_third', 'cm/s'):>8}")
+    return "\n".join(lines)

@@ -1,0 +1,105 @@
+"""The ground everything stands on: messages over real DDS between processes, and bags both ways."""
+import math
+
+from processes import python
+
+PUBLISHER = r'''
+import math, rclpy, time
+from rclpy.qos import QoSProfile, ReliabilityPolicy, DurabilityPolicy
+from rospo_msgs.msg import LoadEstimate
+rclpy.init()
+node = rclpy.create_node("smoke_pub")
+qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+pub = node.create_publisher(LoadEstimate, "/agent_7/estimate", qos)
+msg = LoadEstimate()
+msg.header.stamp.sec, msg.header.stamp.nanosec, msg.header.frame_id = 1700000000, 123456789, "world"
+msg.agent_id, msg.mass, msg.inertia, msg.omega = 7, 5.35, 0.6156, -0.25
+msg.z_i.x, msg.z_i.y, msg.z_c.x, msg.z_c.y, msg.v_c.x, msg.v_c.y = 0.1, -0.2, 0.003, math.nan, 0.5, 1e-9
+for _ in range(200):
+    pub.publish(msg)
+    rclpy.spin_once(node, timeout_sec=0.05)
+'''
+
+SUBSCRIBER = r'''
+import rclpy, sys
+from rclpy.qos import QoSProfile, ReliabilityPolicy, DurabilityPolicy
+from rospo_msgs.msg import LoadEstimate
+rclpy.init()
+node = rclpy.create_node("smoke_sub")
+got = []
+qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+node.create_subscription(LoadEstimate, "/agent_7/estimate", got.append, qos)
+while not got:
+    rclpy.spin_once(node, timeout_sec=0.1)
+m = got[0]
+print("GOT", repr((m.header.stamp.sec, m.header.stamp.nanosec, m.header.frame_id, m.agent_id, m.mass, m.inertia,
+       m.omega, m.z_i.x, m.z_i.y, m.z_c.x, m.z_c.y, m.v_c.x, m.v_c.y)), flush=True)
+'''
+
+
+def test_two_processes_exchange_load_estimates_over_dds():
+    sub = python(SUBSCRIBER, "smoke-sub")
+    pub = python(PUBLISHER, "smoke-pub")
+    try:
+        assert sub.wait(timeout=60) == 0, sub.output()
+    finally:
+        pub.stop()
+        sub.stop()
+    line = next(line for line in sub.output().splitlines() if line.startswith("GOT "))
+    values = eval(line[4:], {"nan": math.nan})
+    expected = (1700000000, 123456789, "world", 7, 5.35, 0.6156, -0.25, 0.1, -0.2, 0.003, math.nan, 0.5, 1e-9)
+    assert len(values) == len(expected)
+    for got, want in zip(values, expected):
+        assert (math.isnan(got) and math.isnan(want)) if isinstance(want, float) and math.isnan(want) else got == want
+
+
+def _estimate(agent, k):
+    from rospo_estimator.core.messages import Estimate
+    return Estimate(agent_id=agent, sample=k, stamp_ns=1_700_000_000_000_000_000 + k * 10_000_000,
+                    mass=5.0 + k / 7, inertia=math.nan if k == 0 else 0.6 + k / 1000,
+                    z_i=(0.1 * agent, -0.3), z_c=(1e-300, -2.5e-7), omega=-k / 3, v_c=(math.pi, -math.e),
+                    stages_ready=0b11111111111, rejected_samples=k, rejected_messages=2 * k)
+
+
+def test_rosbags_bag_of_load_estimates_reads_back_in_rclpy(tmp_path):
+    from rclpy.serialization import deserialize_message
+    from rosbags.rosbag2 import Reader
+
+    from rospo_estimator.report import read_estimates, write_estimates
+    from rospo_msgs.msg import LoadEstimate
+
+    written = {a: [_estimate(a, k) for k in range(20)] for a in (1, 2)}
+    write_estimates(tmp_path / "bag", written)
+    assert list((tmp_path / "bag").glob("*.mcap"))
+    seen = 0
+    with Reader(tmp_path / "bag") as reader:
+        assert {c.topic for c in reader.connections} == {"/agent_1/estimate", "/agent_2/estimate"}
+        for conn, _, raw in reader.messages():
+            m = deserialize_message(bytes(raw), LoadEstimate)
+            e = written[m.agent_id][m.sample]
+            assert (m.header.stamp.sec * 10**9 + m.header.stamp.nanosec) == e.stamp_ns
+            assert m.mass == e.mass and m.omega == e.omega and m.v_c.x == e.v_c[0] and m.v_c.y == e.v_c[1]
+            assert (m.z_c.x, m.z_c.y, m.z_i.x, m.z_i.y) == (*e.z_c, *e.z_i)
+            assert math.isnan(m.inertia) if math.isnan(e.inertia) else m.inertia == e.inertia
+            assert (m.rejected_samples, m.rejected_messages, m.stages_ready) == (e.rejected_samples, e.rejected_messages, e.stages_ready)
+            seen += 1
+    assert seen == 40
+    back = read_estimates(tmp_path / "bag")
+    assert [e.mass for e in back[2]] == [e.mass for e in written[2]]
+
+
+def test_rclpy_serialized_exchange_reads_in_rosbags():
+    from rclpy.serialization import serialize_message
+
+    from rospo_estimator import bags
+    from rospo_msgs.msg import Exchange
+
+    msg = Exchange(agent_id=3, sample=99, degree=2, omega=math.nan, edge_ids=[2, 4],
+                   edge_z=[0.1, -0.2, math.nan, math.nan], flow=[float(i) / 3 for i in range(27)])
+    msg.velocity = [0.25, -1.5]
+    msg.centroid = [1e-3, 2e-3]
+    raw = serialize_message(msg)
+    back = bags.typestore().deserialize_cdr(raw, "rospo_msgs/msg/Exchange")
+    assert back.agent_id == 3 and back.sample == 99 and list(back.edge_ids) == [2, 4]
+    assert list(back.flow) == [float(i) / 3 for i in range(27)]
+    assert back.edge_z[1] == -0.2 and math.isnan(back.edge_z[2]) and math.isnan(back.omega)
