@@ -1,8 +1,16 @@
-"""The hardware bridge's arithmetic, free of ROS: rotor speed and servo angle to a world force.
+"""The hardware bridge, free of ROS: rotor speeds and servo angles to world forces, on a common grid.
 
 |f| = k w^2 along the servo angle (plus offset) in the platform frame, turned by the yaw.
+Every agent's sample must carry the same stamp, or neighbours could not pair their velocities,
+so the bridge resamples all streams onto the stamps of one grid stream (the first turret's
+twist), each taking its newest value at or before the grid stamp. In lockstep a grid stamp is
+resolved only once every stream has reached it, which makes the result independent of the order
+in which DDS delivers the topics; live, it is resolved at once with what has arrived.
 """
+import bisect
 import math
+
+NAN2 = (math.nan, math.nan)
 
 
 def yaw_from_quaternion(x: float, y: float, z: float, w: float) -> float:
@@ -22,3 +30,103 @@ def rotor_joint(turret: str) -> str:
 
 def servo_joint(turret: str) -> str:
     return f"{turret}_servo"
+
+
+class Stream:
+    """Stamped values in stamp order, late arrivals put in place, repeats ignored."""
+
+    def __init__(self):
+        self.stamps: list[int] = []
+        self.values: list = []
+
+    def add(self, stamp: int, value) -> None:
+        if not self.stamps or stamp > self.stamps[-1]:
+            self.stamps.append(stamp)
+            self.values.append(value)
+            return
+        i = bisect.bisect_left(self.stamps, stamp)
+        if self.stamps[i] != stamp:
+            self.stamps.insert(i, stamp)
+            self.values.insert(i, value)
+
+    def at(self, stamp: int):
+        i = bisect.bisect_right(self.stamps, stamp) - 1
+        return self.values[i] if i >= 0 else None
+
+    def reached(self, stamp: int) -> bool:
+        return bool(self.stamps) and self.stamps[-1] >= stamp
+
+    def forget_before(self, stamp: int) -> None:
+        """Drop what no stamp >= `stamp` can need (the newest value before it stays)."""
+        i = bisect.bisect_right(self.stamps, stamp) - 1
+        if i > 0:
+            del self.stamps[:i]
+            del self.values[:i]
+
+
+class BridgeCore:
+    def __init__(self, thrust_coefficient: float, turrets, servo_offsets, lockstep: bool):
+        self.k = thrust_coefficient
+        self.turrets = tuple(turrets)
+        self.offsets = tuple(servo_offsets)
+        self.lockstep = lockstep
+        self.rotor = [Stream() for _ in self.turrets]
+        self.servo = [Stream() for _ in self.turrets]
+        self.yaw = Stream()
+        self.twist = [Stream() for _ in self.turrets]
+        self._joint_index = {}
+        for i, t in enumerate(self.turrets):
+            self._joint_index[rotor_joint(t)] = (self.rotor, i, True)
+            self._joint_index[servo_joint(t)] = (self.servo, i, False)
+        self._grid: list[int] = []        # grid stamps waiting to be resolved
+        self.forces_computed = 0
+
+    def joint_state(self, stamp: int, names, positions, velocities) -> None:
+        for n, name in enumerate(names):
+            entry = self._joint_index.get(name)
+            if entry is None:
+                continue                  # other joints are ignored (interfaces.md section 1)
+            streams, i, is_rotor = entry
+            source = velocities if is_rotor else positions
+            if n < len(source):
+                streams[i].add(stamp, float(source[n]))
+
+    def platform_pose(self, stamp: int, qx: float, qy: float, qz: float, qw: float) -> None:
+        self.yaw.add(stamp, yaw_from_quaternion(qx, qy, qz, qw))
+
+    def turret_twist(self, index: int, stamp: int, vx: float, vy: float) -> None:
+        self.twist[index].add(stamp, (vx, vy))
+        if index == 0 and (not self._grid or stamp > self._grid[-1]):
+            self._grid.append(stamp)
+
+    def _streams(self):
+        return [*self.rotor, *self.servo, self.yaw, *self.twist]
+
+    def resolve(self, flush: bool = False) -> list[tuple[int, list[tuple[tuple[float, float], tuple[float, float]]]]]:
+        """Grid stamps now resolvable: (stamp, [(velocity, force) per turret])."""
+        out = []
+        streams = self._streams()
+        while self._grid:
+            stamp = self._grid[0]
+            if self.lockstep and not flush and not all(s.reached(stamp) for s in streams):
+                break
+            self._grid.pop(0)
+            out.append((stamp, self.sample(stamp)))
+        if out:
+            for s in streams:
+                s.forget_before(out[-1][0])
+        return out
+
+    def sample(self, stamp: int):
+        yaw = self.yaw.at(stamp)
+        rows = []
+        for i in range(len(self.turrets)):
+            twist = self.twist[i].at(stamp)
+            rotor = self.rotor[i].at(stamp)
+            servo = self.servo[i].at(stamp)
+            if twist is None or rotor is None or servo is None or yaw is None:
+                rows.append((twist or NAN2, NAN2))   # the agent rejects and counts it
+                continue
+            rows.append((twist, turret_force(self.k, rotor, servo, self.offsets[i], yaw)))
+            self.forces_computed += 1
+        return rows

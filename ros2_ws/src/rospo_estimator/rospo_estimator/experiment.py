@@ -3,7 +3,6 @@
 Reading resamples every stream onto the stamps of the first turret's twist, each robot taking
 the newest value of every other stream at or before that stamp, as the bridge does live.
 """
-import bisect
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -11,7 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from . import bags
-from .bridge_core import rotor_joint, servo_joint, turret_force, yaw_from_quaternion
+from .bridge_core import BridgeCore, Stream, rotor_joint, servo_joint, yaw_from_quaternion
 from .core.graph import Graph
 from .core.messages import Measurement
 from .files import Platform, graph_yaml, platform_yaml
@@ -60,70 +59,44 @@ def check_bag(path, platform: Platform) -> None:
         raise ExperimentError(f"{path}: joint_states lacks joint(s) {', '.join(absent)} of the platform's turrets")
 
 
-class _Stream:
-    def __init__(self):
-        self.stamps: list[int] = []
-        self.values: list = []
-
-    def add(self, stamp: int, value) -> None:
-        if self.stamps and stamp <= self.stamps[-1]:      # late or repeated: keep time order
-            i = bisect.bisect_left(self.stamps, stamp)
-            if i < len(self.stamps) and self.stamps[i] == stamp:
-                return
-            self.stamps.insert(i, stamp)
-            self.values.insert(i, value)
-            return
-        self.stamps.append(stamp)
-        self.values.append(value)
-
-    def at(self, stamp: int):
-        i = bisect.bisect_right(self.stamps, stamp) - 1
-        return self.values[i] if i >= 0 else None
-
-
 def read_experiment(path, platform: Platform, graph: Graph) -> Experiment:
+    """The bag as the bridge sees it in lockstep: the same resampling, the same arithmetic."""
     check_bag(path, platform)
     if len(graph.agents) != len(platform.turrets) or sorted(graph.agents) != list(range(1, len(platform.turrets) + 1)):
         raise ExperimentError(f"graph agents {list(graph.agents)} do not match the platform's "
                               f"{len(platform.turrets)} turrets (agent k drives turret k)")
-    streams = {t: _Stream() for t in required_topics(platform)}
-    joints = {j: _Stream() for t in platform.turrets for j in (rotor_joint(t), servo_joint(t))}
-    for topic, _, msg in bags.read_messages(path, set(streams)):
+    bridge = BridgeCore(platform.thrust_coefficient, platform.turrets, platform.servo_offsets, lockstep=True)
+    twist_index = {bags.turret_twist(t): i for i, t in enumerate(platform.turrets)}
+    pose_index = {bags.turret_pose(t): i for i, t in enumerate(platform.turrets)}
+    platform_pose, platform_yaw, platform_twist = Stream(), Stream(), Stream()
+    turret_pos = [Stream() for _ in platform.turrets]
+    resolved = []
+    for topic, _, msg in bags.read_messages(path, set(required_topics(platform))):
         ns = bags.stamp_ns(msg.header)
         if topic == bags.JOINT_STATES:
-            for i, name in enumerate(msg.name):
-                if name in joints:
-                    value = msg.velocity[i] if name.endswith("_rotor") else msg.position[i]
-                    joints[name].add(ns, float(value))
-        elif topic.endswith("/pose"):
+            bridge.joint_state(ns, msg.name, msg.position, msg.velocity)
+        elif topic == bags.PLATFORM_POSE:
             p, q = msg.pose.position, msg.pose.orientation
-            streams[topic].add(ns, (p.x, p.y, yaw_from_quaternion(q.x, q.y, q.z, q.w)))
+            bridge.platform_pose(ns, q.x, q.y, q.z, q.w)
+            platform_pose.add(ns, (p.x, p.y))
+            platform_yaw.add(ns, yaw_from_quaternion(q.x, q.y, q.z, q.w))
+        elif topic == bags.PLATFORM_TWIST:
+            platform_twist.add(ns, (msg.twist.linear.x, msg.twist.linear.y, msg.twist.angular.z))
+        elif topic in twist_index:
+            bridge.turret_twist(twist_index[topic], ns, msg.twist.linear.x, msg.twist.linear.y)
         else:
-            lin, ang = msg.twist.linear, msg.twist.angular
-            streams[topic].add(ns, (lin.x, lin.y, ang.z))
-    grid = streams[bags.turret_twist(platform.turrets[0])].stamps
-    samples, yaws, positions, twists, turret_pos = [], [], [], [], []
-    for stamp in grid:
-        pose = streams[bags.PLATFORM_POSE].at(stamp)
-        yaw = pose[2] if pose else math.nan
-        sample = {}
-        for a, (turret, offset) in enumerate(zip(platform.turrets, platform.servo_offsets), start=1):
-            twist = streams[bags.turret_twist(turret)].at(stamp)
-            rotor = joints[rotor_joint(turret)].at(stamp)
-            servo = joints[servo_joint(turret)].at(stamp)
-            if twist is None or rotor is None or servo is None or pose is None:
-                velocity, force = (math.nan, math.nan), (math.nan, math.nan)
-            else:
-                velocity = (twist[0], twist[1])
-                force = turret_force(platform.thrust_coefficient, rotor, servo, offset, yaw)
-            sample[a] = Measurement(stamp, velocity, force, 0.0)
-        samples.append(sample)
-        yaws.append(yaw)
-        positions.append(pose[:2] if pose else (math.nan, math.nan))
-        twists.append(streams[bags.PLATFORM_TWIST].at(stamp) or (math.nan,) * 3)
-        turret_pos.append([(streams[bags.turret_pose(t)].at(stamp) or (math.nan,) * 3)[:2] for t in platform.turrets])
-    return Experiment(samples, np.array(grid, dtype=np.int64), np.array(yaws), np.array(positions),
-                      np.array(twists), np.array(turret_pos))
+            p = msg.pose.position
+            turret_pos[pose_index[topic]].add(ns, (p.x, p.y))
+        resolved.extend(bridge.resolve())
+    resolved.extend(bridge.resolve(flush=True))
+    stamps = np.array([s for s, _ in resolved], dtype=np.int64)
+    samples = [{a: Measurement(stamp, v, f, 0.0) for a, (v, f) in enumerate(rows, start=1)} for stamp, rows in resolved]
+    nan2, nan3 = (math.nan, math.nan), (math.nan,) * 3
+    return Experiment(samples, stamps,
+                      np.array([math.nan if (yaw := platform_yaw.at(s)) is None else yaw for s in stamps]),
+                      np.array([platform_pose.at(s) or nan2 for s in stamps]),
+                      np.array([platform_twist.at(s) or nan3 for s in stamps]),
+                      np.array([[tp.at(s) or nan2 for tp in turret_pos] for s in stamps]))
 
 
 # -- writing a simulated experiment -----------------------------------------------------------

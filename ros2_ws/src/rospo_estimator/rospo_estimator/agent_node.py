@@ -1,0 +1,118 @@
+"""One robot's estimator on the ROS graph: its own inputs and its neighbours' exchange, nothing else.
+
+    ros2 run rospo_estimator agent --ros-args -p agent_id:=2 -p neighbors:=[1,3] -p num_agents:=4
+
+mode lockstep: sample k is computed once its inputs for k and every neighbour's message for k-1
+  are in; deterministic, the same as the in-process network runner, bit for bit.
+mode live: each input sample is computed as it completes, with the newest neighbour messages;
+  late, lost or missing neighbours are survived (the core leaves a silent neighbour out).
+"""
+from collections import deque
+
+from geometry_msgs.msg import TwistStamped, WrenchStamped
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+
+from rospo_msgs.msg import Exchange, LoadEstimate
+
+from . import qos
+from .core.agent import AgentEstimator
+from .core.params import EstimatorParams
+from .node_util import declare_estimator_params, required, run
+from .ros_convert import estimate_to_ros, exchange_from_ros, exchange_to_ros, measurement, to_ns
+
+
+class AgentNode(Node):
+    def __init__(self):
+        super().__init__("rospo_agent")
+        agent_id = required(self, "agent_id", Parameter.Type.INTEGER)
+        neighbors = [int(j) for j in required(self, "neighbors", Parameter.Type.INTEGER_ARRAY)]
+        num_agents = required(self, "num_agents", Parameter.Type.INTEGER)
+        self.mode = self.declare_parameter("mode", "live").value
+        if self.mode not in qos.MODES:
+            raise SystemExit(f"agent {agent_id}: mode must be one of {qos.MODES}, got {self.mode!r}")
+        sample_time = self.declare_parameter("sample_time", 0.01).value
+        try:
+            params = EstimatorParams(num_agents=num_agents, sample_time=sample_time,
+                                     **declare_estimator_params(self))
+            self.core = AgentEstimator(agent_id, neighbors, params)
+        except (ValueError, TypeError) as exc:
+            raise SystemExit(f"agent {agent_id}: {exc}") from None
+        self.agent_id = agent_id
+        self._twists: dict[int, TwistStamped] = {}
+        self._wrenches: dict[int, WrenchStamped] = {}
+        self._ready = deque()
+        self._inbox: dict[int, dict[int, object]] = {j: {} for j in self.core.neighbors}
+        self._latest: dict[int, object] = {}
+        pub_qos, in_qos = qos.publisher_qos(self.mode), qos.input_qos(self.mode)
+        self._exchange_pub = self.create_publisher(Exchange, f"/agent_{agent_id}/exchange", pub_qos)
+        self._estimate_pub = self.create_publisher(LoadEstimate, f"/agent_{agent_id}/estimate", qos.estimate_qos())
+        self.create_subscription(TwistStamped, f"/agent_{agent_id}/contact_twist", self._on_twist, in_qos)
+        self.create_subscription(WrenchStamped, f"/agent_{agent_id}/force", self._on_wrench, in_qos)
+        for j in self.core.neighbors:
+            self.create_subscription(Exchange, f"/agent_{j}/exchange",
+                                     lambda msg, j=j: self._on_exchange(j, msg), in_qos)
+        self.get_logger().info(f"agent {agent_id}: neighbours {list(self.core.neighbors)} of {num_agents}, "
+                               f"mode {self.mode}, Ts {sample_time:g} s")
+
+    # -- inputs ---------------------------------------------------------------------------------
+    def _on_twist(self, msg: TwistStamped) -> None:
+        self._pair(to_ns(msg.header.stamp), twist=msg)
+
+    def _on_wrench(self, msg: WrenchStamped) -> None:
+        self._pair(to_ns(msg.header.stamp), wrench=msg)
+
+    def _pair(self, stamp: int, twist=None, wrench=None) -> None:
+        if twist is not None:
+            self._twists[stamp] = twist
+        if wrench is not None:
+            self._wrenches[stamp] = wrench
+        if stamp in self._twists and stamp in self._wrenches:
+            self._ready.append(measurement(self._twists.pop(stamp), self._wrenches.pop(stamp)))
+            if self.mode == "live":    # halves that will never be completed
+                for table in (self._twists, self._wrenches):
+                    for old in [s for s in table if s < stamp]:
+                        del table[old]
+            self._advance()
+
+    def _on_exchange(self, j: int, msg: Exchange) -> None:
+        message = exchange_from_ros(msg)
+        if self.mode == "live":
+            self._latest[j] = message
+        else:
+            self._inbox[j][message.sample] = message
+            self._advance()
+
+    # -- stepping -------------------------------------------------------------------------------
+    def _advance(self) -> None:
+        while self._ready:
+            k = self.core.sample
+            if self.mode == "live":
+                inbox = dict(self._latest)
+            elif k == 0:
+                inbox = {}
+            else:
+                if any(k - 1 not in box for box in self._inbox.values()):
+                    return
+                inbox = {}
+                for j, box in self._inbox.items():
+                    inbox[j] = box.pop(k - 1)
+                    for old in [s for s in box if s < k - 1]:
+                        del box[old]
+            message, estimate = self.core.step(self._ready.popleft(), inbox)
+            self._exchange_pub.publish(exchange_to_ros(message))
+            if estimate is not None:
+                self._estimate_pub.publish(estimate_to_ros(estimate))
+
+    def close(self) -> None:
+        c = self.core
+        self.get_logger().info(f"agent {self.agent_id}: {c.sample} samples handled, {c.rejected_samples} "
+                               f"rejected, {c.rejected_messages} neighbour messages rejected")
+
+
+def main(argv=None) -> None:
+    run(AgentNode, argv)
+
+
+if __name__ == "__main__":
+    main()

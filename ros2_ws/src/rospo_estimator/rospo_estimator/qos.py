@@ -1,0 +1,35 @@
+"""QoS per topic and mode, and why.
+
+lockstep: every topic RELIABLE with a deep queue: the run must be deterministic, so nothing may
+  be dropped, and the player paces the graph so queues never fill.
+live: inputs and exchange are sensor-like: BEST_EFFORT, shallow. A late sample is worth less
+  than the next one, the consensus in running-sum form survives lost exchange messages, and a
+  reliable link would let one slow reader stall its writer. Publishers stay RELIABLE, which
+  matches both kinds of subscriber (a best-effort writer would not match a reliable reader).
+estimate: RELIABLE in both modes, so that a recorder gets every estimate; VOLATILE, since a
+  late joiner wants new estimates, not history.
+"""
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+LOCKSTEP_DEPTH = 2000
+
+
+def publisher_qos(mode: str) -> QoSProfile:
+    depth = LOCKSTEP_DEPTH if mode == "lockstep" else 50
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth, reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.VOLATILE)
+
+
+def input_qos(mode: str) -> QoSProfile:
+    if mode == "lockstep":
+        return publisher_qos(mode)
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.BEST_EFFORT,
+                      durability=DurabilityPolicy.VOLATILE)
+
+
+def estimate_qos() -> QoSProfile:
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=LOCKSTEP_DEPTH,
+                      reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+
+
+MODES = ("lockstep", "live")

@@ -1,0 +1,71 @@
+"""ROS messages <-> the core's dataclasses, field for field, stamps as integer nanoseconds."""
+from builtin_interfaces.msg import Time
+from geometry_msgs.msg import TwistStamped, WrenchStamped
+
+from rospo_msgs.msg import Exchange, LoadEstimate
+
+from .core.messages import Estimate, ExchangeMessage, Measurement
+
+NS = 1_000_000_000
+
+
+def to_ns(stamp) -> int:
+    return stamp.sec * NS + stamp.nanosec
+
+
+def to_time(ns: int) -> Time:
+    return Time(sec=ns // NS, nanosec=ns % NS)
+
+
+def measurement(twist: TwistStamped, wrench: WrenchStamped) -> Measurement:
+    return Measurement(to_ns(twist.header.stamp), (twist.twist.linear.x, twist.twist.linear.y),
+                       (wrench.wrench.force.x, wrench.wrench.force.y), wrench.wrench.torque.z)
+
+
+def exchange_to_ros(m: ExchangeMessage) -> Exchange:
+    msg = Exchange()
+    msg.header.stamp = to_time(m.stamp_ns)
+    msg.header.frame_id = "world"
+    msg.agent_id = m.agent_id
+    msg.sample = m.sample
+    msg.degree = m.degree
+    msg.velocity = list(m.velocity)
+    msg.centroid = list(m.centroid)
+    msg.omega = m.omega
+    msg.edge_ids = list(m.edge_ids)
+    msg.edge_z = list(m.edge_z)
+    msg.flow = list(m.flow)
+    return msg
+
+
+def exchange_from_ros(msg: Exchange) -> ExchangeMessage:
+    return ExchangeMessage(agent_id=msg.agent_id, sample=msg.sample, stamp_ns=to_ns(msg.header.stamp),
+                           degree=msg.degree, velocity=(float(msg.velocity[0]), float(msg.velocity[1])),
+                           centroid=(float(msg.centroid[0]), float(msg.centroid[1])), omega=msg.omega,
+                           edge_ids=tuple(int(i) for i in msg.edge_ids),
+                           edge_z=tuple(float(v) for v in msg.edge_z), flow=tuple(float(v) for v in msg.flow))
+
+
+def estimate_to_ros(e: Estimate) -> LoadEstimate:
+    msg = LoadEstimate()
+    msg.header.stamp = to_time(e.stamp_ns)
+    msg.header.frame_id = "world"
+    msg.agent_id = e.agent_id
+    msg.mass = e.mass
+    msg.inertia = e.inertia
+    msg.z_i.x, msg.z_i.y = e.z_i
+    msg.z_c.x, msg.z_c.y = e.z_c
+    msg.omega = e.omega
+    msg.v_c.x, msg.v_c.y = e.v_c
+    msg.sample = e.sample
+    msg.stages_ready = e.stages_ready
+    msg.rejected_samples = e.rejected_samples
+    msg.rejected_messages = e.rejected_messages
+    return msg
+
+
+def estimate_from_ros(m: LoadEstimate) -> Estimate:
+    return Estimate(agent_id=m.agent_id, sample=m.sample, stamp_ns=to_ns(m.header.stamp), mass=m.mass,
+                    inertia=m.inertia, z_i=(m.z_i.x, m.z_i.y), z_c=(m.z_c.x, m.z_c.y), omega=m.omega,
+                    v_c=(m.v_c.x, m.v_c.y), stages_ready=m.stages_ready, rejected_samples=m.rejected_samples,
+                    rejected_messages=m.rejected_messages)
