@@ -1,0 +1,108 @@
+"""Start the bridge and one agent process per robot, as `ros2 run` would, from a graph file.
+
+scripts/rospo uses this where ros2 launch is not installed; launch/rospo.launch.py builds the
+same commands for a full ROS 2 install.
+"""
+import os
+import signal
+import subprocess
+from dataclasses import dataclass, field
+from pathlib import Path
+
+
+@dataclass
+class NodeSpec:
+    name: str
+    package: str
+    executable: str
+    parameters: dict = field(default_factory=dict)
+    params_file: str | None = None
+
+    def ros_args(self) -> list[str]:
+        args = ["--ros-args", "-r", f"__node:={self.name}"]
+        for key, value in self.parameters.items():
+            args += ["-p", f"{key}:={_ros_value(value)}"]
+        if self.params_file:
+            args += ["--params-file", str(self.params_file)]
+        return args
+
+
+def _ros_value(value) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, (list, tuple)):
+        return "[" + ",".join(_ros_value(v) for v in value) + "]"
+    return str(value)
+
+
+def node_specs(graph, platform_file, mode: str, sample_time: float, params_file=None) -> list[NodeSpec]:
+    """The bridge and an agent per graph node: agent k drives turret k."""
+    specs = [NodeSpec("bridge", "rospo_estimator", "bridge",
+                      {"platform_file": str(platform_file), "mode": mode})]
+    for agent in graph.agents:
+        specs.append(NodeSpec(f"agent_{agent}", "rospo_estimator", "agent",
+                              {"agent_id": agent, "neighbors": list(graph.neighbors(agent)),
+                               "num_agents": len(graph.agents), "mode": mode, "sample_time": sample_time},
+                              params_file))
+    return specs
+
+
+def executable_path(spec: NodeSpec) -> Path:
+    """Where `ros2 run` looks: <prefix>/lib/<package>/<executable> on AMENT_PREFIX_PATH."""
+    for prefix in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep):
+        candidate = Path(prefix) / "lib" / spec.package / spec.executable
+        if prefix and candidate.exists():
+            return candidate
+    raise FileNotFoundError(f"no executable {spec.package}/{spec.executable} on AMENT_PREFIX_PATH (run scripts/setup)")
+
+
+class Launched:
+    """Running node processes; each one's output goes to log_dir/<name>.log."""
+
+    def __init__(self, specs, log_dir, env=None):
+        self.log_dir = Path(log_dir)
+        self.log_dir.mkdir(parents=True, exist_ok=True)
+        full_env = dict(os.environ)
+        full_env.update(env or {})
+        full_env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+        self.procs: dict[str, subprocess.Popen] = {}
+        for spec in specs:
+            log = open(self.log_dir / f"{spec.name}.log", "w")
+            self.procs[spec.name] = subprocess.Popen([str(executable_path(spec)), *spec.ros_args()], stdout=log,
+                                                     stderr=subprocess.STDOUT, env=full_env,
+                                                     start_new_session=True)
+
+    def dead(self) -> dict[str, int]:
+        return {name: p.returncode for name, p in self.procs.items() if p.poll() is not None}
+
+    def cpu_seconds(self) -> dict[str, float]:
+        ticks = os.sysconf("SC_CLK_TCK")
+        out = {}
+        for name, p in self.procs.items():
+            try:
+                fields = Path(f"/proc/{p.pid}/stat").read_text().rsplit(")", 1)[1].split()
+                out[name] = (int(fields[11]) + int(fields[12])) / ticks
+            except (OSError, IndexError):
+                pass
+        return out
+
+    def kill(self, name: str) -> None:
+        p = self.procs[name]
+        if p.poll() is None:
+            os.killpg(p.pid, signal.SIGKILL)
+            p.wait()
+
+    def stop(self, grace: float = 5.0) -> None:
+        for p in self.procs.values():
+            if p.poll() is None:
+                os.killpg(p.pid, signal.SIGINT)
+        for p in self.procs.values():
+            try:
+                p.wait(timeout=grace)
+            except subprocess.TimeoutExpired:
+                os.killpg(p.pid, signal.SIGKILL)
+                p.wait()
+
+    def last_line(self, name: str) -> str:
+        lines = (self.log_dir / f"{name}.log").read_text(errors="replace").strip().splitlines()
+        return lines[-1] if lines else ""

@@ -1,0 +1,246 @@
+"""The commands of scripts/rospo that run the ROS graph: play, demo, topics, echo."""
+import math
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+
+from .cli import _fail, _sample_time, estimator_params, load_setup, reference_for
+
+ROOT = Path(__file__).resolve()
+BUNDLED = "rospo_noisy"
+
+
+def _percentile(values, q):
+    return float(np.percentile(values, q)) if len(values) else math.nan
+
+
+def live_figures(stats, agents, stamps) -> dict:
+    per_agent = {}
+    latencies = []
+    for a in agents:
+        got = [stats.received_at[(a, s)] - stats.sent_at[s] for s in stamps
+               if (a, s) in stats.received_at and s in stats.sent_at]
+        per_agent[str(a)] = {"fraction_processed": len(got) / max(1, len(stamps)),
+                             "latency_median_ms": 1e3 * _percentile(got, 50),
+                             "latency_p99_ms": 1e3 * _percentile(got, 99)}
+        latencies += got
+    return {"per_agent": per_agent, "latency_median_ms": 1e3 * _percentile(latencies, 50),
+            "latency_p99_ms": 1e3 * _percentile(latencies, 99)}
+
+
+def play(bag, platform_path, graph_path, out, lockstep: bool, rate: float, args, progress=True,
+         kill=None, record_all=False) -> dict:
+    """Bridge + one agent process per robot + this process as player and recorder."""
+    from rospo_bringup.launcher import Launched, node_specs
+
+    from . import bags, player as player_mod
+    from .experiment import read_experiment
+    from .params_io import parse_overrides
+    from .report import align, evaluate, summary_table, write_estimates
+
+    platform, graph = load_setup(bag, platform_path, graph_path)
+    if not rate > 0:
+        _fail(f"--rate must be positive, got {rate}")
+    out = Path(out)
+    if (out / "estimates").exists():
+        _fail(f"{out / 'estimates'} exists already; choose another --out")
+    exp = read_experiment(bag, platform, graph)
+    ts = _sample_time(exp.stamps_ns)
+    estimator_params(args, len(graph.agents), ts)          # refuse bad parameters before starting
+    mode = "lockstep" if lockstep else "live"
+    specs = node_specs(graph, Path(platform_path).resolve(), mode, ts,
+                       Path(args.params).resolve() if getattr(args, "params", None) else None)
+    for spec in specs[1:]:
+        spec.parameters.update(parse_overrides(getattr(args, "param", None)))
+    out.mkdir(parents=True, exist_ok=True)
+    launched = Launched(specs, out / "logs")
+    player_mod.init()
+    node = None
+    try:
+        grid = bags.turret_twist(platform.turrets[0])
+        node = player_mod.Player(bag, graph.agents, grid, mode, rate, record_all=record_all)
+        expected = {t: 1 for t in (bags.JOINT_STATES, bags.PLATFORM_POSE,
+                                   *[bags.turret_twist(t) for t in platform.turrets])}
+        for a in graph.agents:
+            expected[f"/agent_{a}/force"] = 1
+            expected[f"/agent_{a}/contact_twist"] = 1
+            expected[f"/agent_{a}/exchange"] = graph.degree(a)
+        node.wait_for_graph(expected, timeout=60.0, dead=launched.dead)
+        if kill:
+            agent, at = kill
+            threading.Timer(at, launched.kill, args=(f"agent_{agent}",)).start()
+        cpu0, t0 = launched.cpu_seconds(), time.monotonic()
+        stats = node.play(progress=progress, dead=None if kill else launched.dead)
+        cpu1, elapsed = launched.cpu_seconds(), time.monotonic() - t0
+        estimates, recorded = node.estimates, node.recorded
+    finally:
+        if node is not None:
+            node.close()
+            node.destroy_node()
+        player_mod.shutdown()
+        launched.stop()
+    write_estimates(out / "estimates", estimates)
+    if record_all:
+        _write_raw(out / "all_topics", recorded)
+    per_agent = {a: align(estimates[a], exp.stamps_ns) for a in graph.agents}
+    ref, source = reference_for(bag, exp, platform, graph.agents, getattr(args, "truth", None))
+    cpu = {name: (cpu1.get(name, 0.0) - cpu0.get(name, 0.0)) / elapsed for name in cpu1}
+    extra = {"mode": mode, "rate": rate, "reference_source": source, "samples_sent": stats.samples_sent,
+             "wall_time_s": stats.wall_s, "samples_per_s": stats.samples_sent / max(1e-9, stats.wall_s),
+             "cpu_fraction_per_process": cpu, "pacing_stalls": stats.stalls,
+             "live": live_figures(stats, graph.agents, [int(s) for s in exp.stamps_ns])}
+    metrics = evaluate(per_agent, ref, out, extra=extra, plots=not getattr(args, "no_plots", False))
+    print(summary_table(metrics))
+    live = extra["live"]
+    print(f"rospo: {mode}, {stats.samples_sent} samples in {stats.wall_s:.1f} s "
+          f"({extra['samples_per_s']:.0f}/s); sample-to-estimate latency median "
+          f"{live['latency_median_ms']:.1f} ms, p99 {live['latency_p99_ms']:.1f} ms; results in {out}")
+    return metrics
+
+
+def _write_raw(path, recorded) -> None:
+    from rosbags.rosbag2 import Writer
+    from rosbags.rosbag2.writer import StoragePlugin
+
+    from .bags import typestore
+    store = typestore()
+    with Writer(Path(path), version=9, storage_plugin=StoragePlugin.MCAP) as writer:
+        conns = {}
+        for topic, msgtype, t, raw in recorded:
+            if topic not in conns:
+                conns[topic] = writer.add_connection(topic, msgtype, typestore=store)
+            writer.write(conns[topic], t, raw)
+
+
+def _parse_kill(text):
+    if not text:
+        return None
+    try:
+        agent, at = text.split("@")
+        return int(agent), float(at)
+    except ValueError:
+        _fail(f"--kill takes AGENT@SECONDS, got {text!r}")
+
+
+def cmd_play(args) -> None:
+    play(args.bag, args.platform, args.graph, args.out, args.lockstep, args.rate, args,
+         kill=_parse_kill(args.kill), record_all=args.record_all)
+
+
+def _repo_root() -> Path:
+    for parent in ROOT.parents:
+        if (parent / "bags").is_dir() and (parent / "scripts").is_dir():
+            return parent
+    _fail("the bundled experiment lives in a checkout's bags/; run demo from a checkout")
+
+
+def cmd_demo(args) -> None:
+    root = _repo_root()
+    exp_dir = root / "bags" / BUNDLED
+    out = Path(args.out) if args.out else root / "runs" / time.strftime("demo-%Y%m%d-%H%M%S")
+    print(f"rospo demo: playing {exp_dir / 'bag'} in lockstep through the bridge and "
+          f"4 agent processes; results in {out}", file=sys.stderr)
+    metrics = play(exp_dir / "bag", exp_dir / "platform.yaml", exp_dir / "graph.yaml", out, True, 1.0, args)
+    print(f"rospo demo: plots {', '.join(sorted(p.name for p in out.glob('*.png')))}; metrics {out / 'metrics.json'}")
+    return metrics
+
+
+def cmd_topics(args) -> None:
+    import rclpy
+    rclpy.init()
+    node = rclpy.create_node("rospo_topics")
+    try:
+        end = time.monotonic() + args.wait
+        while time.monotonic() < end:
+            rclpy.spin_once(node, timeout_sec=0.1)
+        names = node.get_topic_names_and_types()
+        counts = {}
+        from .player import message_class
+        subs = []
+        for name, types in names:
+            try:
+                cls = message_class(types[0])
+            except (ImportError, AttributeError):
+                continue
+            counts[name] = 0
+            subs.append(node.create_subscription(cls, name, lambda _m, n=name: counts.__setitem__(n, counts[n] + 1),
+                                                 10, raw=True))
+        end = time.monotonic() + args.window
+        while time.monotonic() < end:
+            rclpy.spin_once(node, timeout_sec=0.05)
+        for name, types in sorted(names):
+            rate = counts.get(name, 0) / args.window
+            print(f"{name:40s} {types[0]:36s} {rate:8.1f} Hz  pubs {node.count_publishers(name)} "
+                  f"subs {node.count_subscribers(name) - (1 if name in counts else 0)}")
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
+def _fields(msg, prefix=""):
+    if hasattr(msg, "get_fields_and_field_types"):
+        for name in msg.get_fields_and_field_types():
+            yield from _fields(getattr(msg, name), f"{prefix}{name}.")
+    else:
+        value = list(msg) if hasattr(msg, "__len__") and not isinstance(msg, str) else msg
+        yield prefix[:-1], value
+
+
+def cmd_echo(args) -> None:
+    import rclpy
+
+    from .player import message_class
+    rclpy.init()
+    node = rclpy.create_node("rospo_echo")
+    try:
+        end = time.monotonic() + args.wait
+        kind = None
+        while kind is None and time.monotonic() < end:
+            rclpy.spin_once(node, timeout_sec=0.1)
+            kind = dict(node.get_topic_names_and_types()).get(args.topic)
+        if kind is None:
+            _fail(f"no topic {args.topic} on the graph (ROS_DOMAIN_ID={__import__('os').environ.get('ROS_DOMAIN_ID', '0')})")
+        seen = []
+
+        def show(msg):
+            seen.append(1)
+            print("---")
+            for name, value in _fields(msg):
+                print(f"{name}: {value}")
+            sys.stdout.flush()
+
+        node.create_subscription(message_class(kind[0]), args.topic, show, 10)
+        while len(seen) < args.count:
+            rclpy.spin_once(node, timeout_sec=0.1)
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
+def add_commands(sub, common, params) -> None:
+    p = sub.add_parser("play", help="play an experiment bag through the bridge and one agent process per robot")
+    common(p)
+    params(p)
+    p.add_argument("--out", required=True, help="run directory: estimates/, metrics.json, plots, logs/")
+    p.add_argument("--lockstep", action="store_true", help="deterministic, as fast as the graph allows")
+    p.add_argument("--rate", type=float, default=1.0, help="real time times this (without --lockstep)")
+    p.add_argument("--record-all", action="store_true", help="also record every topic into all_topics/")
+    p.add_argument("--kill", metavar="AGENT@SECONDS", help="kill one agent process during the run (failure test)")
+    p.set_defaults(func=cmd_play)
+    p = sub.add_parser("demo", help="play the bundled ROSPO experiment through the ROS graph and evaluate it")
+    params(p)
+    p.add_argument("--out", help="run directory (default runs/demo-<time>)")
+    p.add_argument("--no-plots", action="store_true")
+    p.set_defaults(func=cmd_demo, truth=None)
+    p = sub.add_parser("topics", help="list the live topics with their types and rates")
+    p.add_argument("--wait", type=float, default=1.0, help="discovery time, s")
+    p.add_argument("--window", type=float, default=2.0, help="rate measurement window, s")
+    p.set_defaults(func=cmd_topics)
+    p = sub.add_parser("echo", help="print messages of one live topic")
+    p.add_argument("topic")
+    p.add_argument("--count", type=int, default=1)
+    p.add_argument("--wait", type=float, default=5.0, help="how long to wait for the topic, s")
+    p.set_defaults(func=cmd_echo)

@@ -1,0 +1,190 @@
+"""Play an experiment bag onto the graph and record the agents' estimates, in one rclpy node.
+
+The bag's CDR bytes are published as they are (rosbags and rclpy share the format). In lockstep
+the player keeps at most `window` samples ahead of the slowest agent, pacing on the `sample`
+field of the estimates; live it keeps the bag's clock times `rate`.
+"""
+import importlib
+import sys
+import time
+from dataclasses import dataclass, field
+
+import rclpy
+from rclpy.node import Node
+from rosbags.rosbag2 import Reader
+
+from rospo_msgs.msg import LoadEstimate
+
+from . import qos
+from .ros_convert import estimate_from_ros, to_ns
+
+
+def message_class(msgtype: str):
+    package, _, name = msgtype.split("/")
+    return getattr(importlib.import_module(f"{package}.msg"), name)
+
+
+@dataclass
+class PlayStats:
+    samples_sent: int = 0
+    wall_s: float = 0.0
+    sent_at: dict = field(default_factory=dict)          # grid stamp -> wall time published
+    received_at: dict = field(default_factory=dict)      # (agent, stamp) -> wall time received
+    stalls: int = 0
+
+
+class Progress:
+    def __init__(self, total: int, stream=sys.stderr):
+        self.total, self.stream = max(1, total), stream
+        self.tty = stream.isatty()
+        self.start = time.monotonic()
+        self.last = 0.0
+
+    def update(self, done: int, final: bool = False) -> None:
+        now = time.monotonic()
+        if not final and now - self.last < (0.2 if self.tty else 5.0):
+            return
+        self.last = now
+        rate = done / max(1e-9, now - self.start)
+        filled = int(30 * done / self.total)
+        text = (f"[{'#' * filled}{'.' * (30 - filled)}] {100 * done / self.total:5.1f}% "
+                f"{done}/{self.total} samples, {rate:6.1f}/s")
+        if self.tty:
+            self.stream.write("\r" + text + ("\n" if final else ""))
+        else:
+            self.stream.write("play: " + text + "\n")
+        self.stream.flush()
+
+
+class Player(Node):
+    def __init__(self, bag, agents, grid_topic: str, mode: str, rate: float = 1.0, window: int = 4,
+                 record_all: bool = False):
+        super().__init__("rospo_player")
+        self.bag, self.agents, self.grid_topic = bag, list(agents), grid_topic
+        self.mode, self.rate, self.window = mode, rate, window
+        self.estimates = {a: [] for a in self.agents}
+        self.handled = {a: 0 for a in self.agents}
+        self.recorded = []                                # (topic, msgtype, stamp ns, bytes) with record_all
+        self.stats = PlayStats()
+        with Reader(bag) as reader:
+            self.topics = {c.topic: c.msgtype for c in reader.connections}
+            self.total = sum(c.msgcount for c in reader.connections if c.topic == grid_topic)
+        self.pubs = {t: self.create_publisher(message_class(m), t, qos.publisher_qos(mode)) for t, m in self.topics.items()}
+        for a in self.agents:
+            self.create_subscription(LoadEstimate, f"/agent_{a}/estimate", self._on_estimate, qos.estimate_qos())
+        if record_all:
+            for topic, msgtype in self._graph_topics():
+                self.create_subscription(message_class(msgtype), topic,
+                                         lambda raw, t=topic, m=msgtype: self._on_raw(t, m, raw),
+                                         qos.estimate_qos(), raw=True)
+        try:
+            from rclpy.experimental import EventsExecutor
+            self.executor_ = EventsExecutor()
+        except ImportError:
+            from rclpy.executors import SingleThreadedExecutor
+            self.executor_ = SingleThreadedExecutor()
+        self.executor_.add_node(self)
+
+    def _graph_topics(self):
+        out = [(f"/agent_{a}/{name}", kind) for a in self.agents for name, kind in (
+            ("force", "geometry_msgs/msg/WrenchStamped"), ("contact_twist", "geometry_msgs/msg/TwistStamped"),
+            ("exchange", "rospo_msgs/msg/Exchange"))]
+        return out + list(self.topics.items())
+
+    def _on_raw(self, topic, msgtype, raw) -> None:
+        self.recorded.append((topic, msgtype, time.time_ns(), bytes(raw)))
+
+    def _on_estimate(self, msg: LoadEstimate) -> None:
+        e = estimate_from_ros(msg)
+        if e.agent_id not in self.estimates:
+            return
+        self.estimates[e.agent_id].append(e)
+        self.handled[e.agent_id] = max(self.handled[e.agent_id], e.sample + 1)
+        self.stats.received_at[(e.agent_id, e.stamp_ns)] = time.monotonic()
+
+    def spin_for(self, seconds: float) -> None:
+        end = time.monotonic() + seconds
+        while True:
+            self.executor_.spin_once(timeout_sec=max(0.0, min(0.01, end - time.monotonic())))
+            if time.monotonic() >= end:
+                return
+
+    def wait_for_graph(self, expected_subscribers: dict[str, int], timeout: float, dead=None) -> None:
+        """Until every topic has its subscribers and every agent publishes its estimate."""
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            if dead is not None and dead():
+                raise RuntimeError(f"node process(es) exited during start-up: {dead()}")
+            ok = all(self.count_subscribers(t) >= n for t, n in expected_subscribers.items())
+            ok = ok and all(self.count_publishers(f"/agent_{a}/estimate") >= 1 for a in self.agents)
+            if ok:
+                self.spin_for(0.5)            # let endpoint matching finish on both sides
+                return
+            self.spin_for(0.1)
+        missing = [t for t, n in expected_subscribers.items() if self.count_subscribers(t) < n]
+        raise RuntimeError(f"graph did not come up in {timeout:.0f} s; waiting on {missing}")
+
+    def play(self, progress: bool = True, stall_timeout: float = 5.0, dead=None) -> PlayStats:
+        bar = Progress(self.total) if progress else None
+        st = self.stats
+        start = time.monotonic()
+        bag_t0 = None
+        with Reader(self.bag) as reader:
+            for conn, bag_time, raw in reader.messages():
+                if self.mode == "live":
+                    bag_t0 = bag_time if bag_t0 is None else bag_t0
+                    due = start + (bag_time - bag_t0) * 1e-9 / self.rate
+                    while time.monotonic() < due:
+                        self.executor_.spin_once(timeout_sec=min(0.005, max(0.0, due - time.monotonic())))
+                elif conn.topic == self.grid_topic:
+                    self._wait_until(lambda: min(self.handled.values()) >= st.samples_sent - self.window,
+                                     stall_timeout, dead)
+                self.pubs[conn.topic].publish(bytes(raw))
+                if conn.topic == self.grid_topic:
+                    st.sent_at[_stamp_of(raw)] = time.monotonic()
+                    st.samples_sent += 1
+                    if bar:
+                        bar.update(min(self.handled.values()))
+                self.executor_.spin_once(timeout_sec=0.0)
+        drain = stall_timeout if self.mode == "lockstep" else 1.0
+        self._wait_until(lambda: min(self.handled.values()) >= st.samples_sent, drain, dead, count_stall=False)
+        st.wall_s = time.monotonic() - start
+        if bar:
+            bar.update(min(self.handled.values()), final=True)
+        return st
+
+    def _wait_until(self, condition, stall_timeout: float, dead, count_stall: bool = True) -> None:
+        last_progress, last_value = time.monotonic(), sum(self.handled.values())
+        while not condition():
+            self.executor_.spin_once(timeout_sec=0.01)
+            value = sum(self.handled.values())
+            if value != last_value:
+                last_progress, last_value = time.monotonic(), value
+            elif time.monotonic() - last_progress > stall_timeout:
+                if dead is not None and dead():
+                    raise RuntimeError(f"node process(es) died: {dead()}")
+                if count_stall:
+                    self.stats.stalls += 1
+                return
+
+    def close(self) -> None:
+        self.executor_.shutdown()
+
+
+def _stamp_of(raw) -> int:
+    """Header stamp of a CDR-encoded stamped message: sec and nanosec right after the encapsulation."""
+    order = "big" if bytes(raw[:2]) in (b"\x00\x00", b"\x00\x02") else "little"
+    data = bytes(raw[4:12])
+    return int.from_bytes(data[:4], order, signed=True) * 1_000_000_000 + int.from_bytes(data[4:8], order)
+
+
+def init() -> None:
+    if not rclpy.ok():
+        rclpy.init()
+
+
+def shutdown() -> None:
+    rclpy.try_shutdown()
+
+
+__all__ = ["Player", "PlayStats", "init", "shutdown", "to_ns"]
