@@ -122,8 +122,7 @@ def write_experiment(traj, out_dir, compress: bool = True) -> Path:
     (out / "graph.yaml").write_text(graph_yaml(Graph.build(range(1, n + 1), sc.edges)))
     m = traj.measured
     stamps = traj.stamps_ns + EPOCH_NS
-    np.savez_compressed(out / "truth.npz", stamps_ns=stamps, t=traj.t, p_c=traj.p_c, yaw=traj.yaw,
-                        v_c=traj.v_c, omega=traj.omega, p_i=traj.p_i, v_i=traj.v_i, f_i=traj.f_i,
+    np.savez_compressed(out / "truth.npz", stamps_ns=stamps, v_c=traj.v_c, omega=traj.omega, f_i=traj.f_i,
                         z_i=traj.z_i, z_c=traj.z_c, mass=sc.mass, inertia=sc.inertia)
     bag_path = out / "bag"
     with bags.BagWriter(bag_path, compress=compress) as w:

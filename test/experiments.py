@@ -1,0 +1,24 @@
+"""Small simulated experiments written to disk for the system tests."""
+import functools
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@functools.lru_cache(maxsize=None)
+def experiment(scenario: str, duration: float) -> Path:
+    from rospo_estimator.experiment import write_experiment
+    from rospo_estimator.sim.platform import PlatformSimulator
+    from rospo_estimator.sim.scenario import SCENARIOS
+    out = Path(tempfile.mkdtemp(prefix=f"rospo-{scenario}-"))
+    write_experiment(PlatformSimulator(SCENARIOS[scenario].with_(duration=duration)).run(), out)
+    return out
+
+
+def rospo(*args, timeout=600) -> subprocess.CompletedProcess:
+    """scripts/rospo in this environment (already set up by the test command)."""
+    return subprocess.run([sys.executable, "-m", "rospo_estimator.cli", *map(str, args)], capture_output=True,
+                          text=True, timeout=timeout, cwd=ROOT)

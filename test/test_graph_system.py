@@ -1,0 +1,134 @@
+"""The ROS graph across real processes over DDS on loopback: bridge, agents, player and recorder."""
+import dataclasses
+import json
+import math
+import shutil
+
+import numpy as np
+import pytest
+import yaml
+
+from experiments import experiment, rospo
+from rospo_estimator.core.network import NetworkRunner
+from rospo_estimator.core.params import EstimatorParams
+from rospo_estimator.experiment import read_experiment
+from rospo_estimator.files import load_graph, load_platform
+from rospo_estimator.report import read_estimates
+
+
+def files(exp):
+    return exp / "bag", exp / "platform.yaml", exp / "graph.yaml"
+
+
+def offline_estimates(exp):
+    bag, platform, graph = files(exp)
+    g = load_graph(graph)
+    data = read_experiment(bag, load_platform(platform), g)
+    ts = float(np.median(np.diff(data.stamps_ns))) * 1e-9
+    net = NetworkRunner(g, EstimatorParams(num_agents=len(g.agents), sample_time=ts))
+    out = {a: [] for a in g.agents}
+    for sample in data.samples:
+        for a, e in net.step(sample).items():
+            if e is not None:
+                out[a].append(e)
+    return out
+
+
+def test_lockstep_playback_equals_the_in_process_network_to_the_last_bit(tmp_path):
+    exp = experiment("rospo_ideal", 25.0)
+    bag, platform, graph = files(exp)
+    run = rospo("play", bag, "--platform", platform, "--graph", graph, "--out", tmp_path / "run", "--lockstep",
+                "--no-plots")
+    assert run.returncode == 0, run.stderr[-3000:] + run.stdout[-2000:]
+    played = read_estimates(tmp_path / "run" / "estimates")
+    reference = offline_estimates(exp)
+    assert sorted(played) == sorted(reference)
+    for agent, rows in reference.items():
+        assert len(played[agent]) == len(rows) == 2501
+        for ours, theirs in zip(played[agent], rows):
+            # repr compares floats bit for bit and NaN equal to NaN
+            assert repr(dataclasses.astuple(ours)) == repr(dataclasses.astuple(theirs))
+    # every stage ran in this run, so the equality covers all of them
+    assert reference[1][-1].stages_ready == 0b11111111111
+    metrics = json.loads((tmp_path / "run" / "metrics.json").read_text())
+    assert metrics["mode"] == "lockstep" and metrics["samples_sent"] == 2501
+
+
+def _without_topic(exp, topic, dest):
+    from rospo_estimator import bags
+    with bags.BagWriter(dest) as writer:
+        types = bags.bag_topics(exp / "bag")
+        for t, stamp, msg in bags.read_messages(exp / "bag"):
+            if t != topic:
+                writer.write(t, types[t], msg, stamp)
+    return dest
+
+
+@pytest.mark.parametrize("case", ["missing-topic", "disconnected-graph", "turret-not-in-bag", "agents-mismatch",
+                                  "no-bag", "bad-yaml"])
+def test_play_refuses_bad_inputs_with_one_line(case, tmp_path):
+    exp = experiment("rospo_ideal", 2.0)
+    bag, platform, graph = files(exp)
+    if case == "missing-topic":
+        bag = _without_topic(exp, "/rospo/mocap/turret_3/twist", tmp_path / "bag")
+        words = "/rospo/mocap/turret_3/twist"
+    elif case == "disconnected-graph":
+        graph = tmp_path / "graph.yaml"
+        graph.write_text(yaml.safe_dump({"graph": {"agents": [1, 2, 3, 4], "edges": [[1, 2], [3, 4]]}}))
+        words = "not connected"
+    elif case == "turret-not-in-bag":
+        doc = yaml.safe_load(platform.read_text())
+        doc["platform"]["turrets"] = ["turret_1", "turret_2", "turret_3", "turret_5"]
+        platform = tmp_path / "platform.yaml"
+        platform.write_text(yaml.safe_dump(doc))
+        words = "turret_5"
+    elif case == "agents-mismatch":
+        graph = tmp_path / "graph.yaml"
+        graph.write_text(yaml.safe_dump({"graph": {"agents": [1, 2, 3], "edges": [[1, 2], [2, 3]]}}))
+        words = "do not match"
+    elif case == "no-bag":
+        bag = tmp_path / "nothing"
+        words = "no such bag"
+    else:
+        graph = tmp_path / "graph.yaml"
+        graph.write_text("graph: [1, 2\n")
+        words = "not valid YAML"
+    run = rospo("play", bag, "--platform", platform, "--graph", graph, "--out", tmp_path / "run", "--lockstep")
+    assert run.returncode != 0
+    lines = run.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("rospo: ") and words in lines[0], run.stderr
+    assert not (tmp_path / "run" / "logs").exists(), "no node may start on bad input"
+
+
+def test_a_killed_agent_does_not_stop_the_others_in_a_live_run(tmp_path):
+    exp = experiment("rospo_ideal", 14.0)
+    bag, platform, graph = files(exp)
+    run = rospo("play", bag, "--platform", platform, "--graph", graph, "--out", tmp_path / "run",
+                "--kill", "2@5", "--no-plots")
+    assert run.returncode == 0, run.stderr[-3000:]
+    estimates = read_estimates(tmp_path / "run" / "estimates")
+    t0 = min(e.stamp_ns for rows in estimates.values() for e in rows)
+    last = {a: (max(e.stamp_ns for e in rows) - t0) * 1e-9 for a, rows in estimates.items()}
+    assert last[2] < 7.0, "agent 2 was killed at 5 s of playback"
+    for a in (1, 3, 4):
+        assert last[a] > 13.0, (a, last)
+        late = [e for e in estimates[a] if (e.stamp_ns - t0) * 1e-9 > 9.0]
+        assert len(late) > 300 and all(math.isfinite(e.omega) for e in late[-100:] if a != 1)
+    metrics = json.loads((tmp_path / "run" / "metrics.json").read_text())
+    assert metrics["mode"] == "live"
+    assert metrics["live"]["per_agent"]["1"]["fraction_processed"] > 0.9
+
+
+@pytest.mark.parametrize("scenario", ["rospo_ideal", "rospo_noisy"])
+def test_bridge_forces_equal_the_simulators_within_its_noise(scenario):
+    exp = experiment(scenario, 10.0)
+    bag, platform, graph = files(exp)
+    data = read_experiment(bag, load_platform(platform), load_graph(graph))
+    truth = np.load(exp / "truth.npz")
+    forces = np.array([[s[a].force for a in (1, 2, 3, 4)] for s in data.samples])
+    err = np.linalg.norm(forces - truth["f_i"], axis=2) / np.linalg.norm(truth["f_i"], axis=2)
+    if scenario == "rospo_ideal":
+        assert err.max() < 1e-9
+    else:
+        # rotor speed 1 % (2 % in thrust), servo 0.01 rad, yaw 0.002 rad: about 2.3 % RMS
+        assert 0.01 < np.sqrt(np.mean(err ** 2)) < 0.035
