@@ -35,7 +35,7 @@ def offline_estimates(exp):
 
 
 def test_lockstep_playback_equals_the_in_process_network_to_the_last_bit(tmp_path):
-    exp = experiment("rospo_ideal", 25.0)
+    exp = experiment("rospo_ideal", 35.0)
     bag, platform, graph = files(exp)
     run = rospo("play", bag, "--platform", platform, "--graph", graph, "--out", tmp_path / "run", "--lockstep",
                 "--no-plots")
@@ -44,14 +44,14 @@ def test_lockstep_playback_equals_the_in_process_network_to_the_last_bit(tmp_pat
     reference = offline_estimates(exp)
     assert sorted(played) == sorted(reference)
     for agent, rows in reference.items():
-        assert len(played[agent]) == len(rows) == 2501
+        assert len(played[agent]) == len(rows) == 3501
         for ours, theirs in zip(played[agent], rows):
             # repr compares floats bit for bit and NaN equal to NaN
             assert repr(dataclasses.astuple(ours)) == repr(dataclasses.astuple(theirs))
     # every stage ran in this run, so the equality covers all of them
     assert reference[1][-1].stages_ready == 0b11111111111
     metrics = json.loads((tmp_path / "run" / "metrics.json").read_text())
-    assert metrics["mode"] == "lockstep" and metrics["samples_sent"] == 2501
+    assert metrics["mode"] == "lockstep" and metrics["samples_sent"] == 3501
 
 
 def _without_topic(exp, topic, dest):
