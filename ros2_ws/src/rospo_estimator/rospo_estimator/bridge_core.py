@@ -94,6 +94,15 @@ class BridgeCore:
     def platform_pose(self, stamp: int, qx: float, qy: float, qz: float, qw: float) -> None:
         self.yaw.add(stamp, yaw_from_quaternion(qx, qy, qz, qw))
 
+    def platform_yaw(self, stamp: int, yaw: float) -> None:
+        self.yaw.add(stamp, yaw)
+
+    def rotor_speed(self, index: int, stamp: int, rad_s: float) -> None:
+        self.rotor[index].add(stamp, rad_s)
+
+    def servo_angle(self, index: int, stamp: int, rad: float) -> None:
+        self.servo[index].add(stamp, rad)
+
     def turret_twist(self, index: int, stamp: int, vx: float, vy: float) -> None:
         self.twist[index].add(stamp, (vx, vy))
         if index == 0 and (not self._grid or stamp > self._grid[-1]):

@@ -1,4 +1,5 @@
 """Platform and graph files (interfaces.md section 2): loaded strictly, with one-line errors."""
+import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -19,6 +20,34 @@ class Platform:
     servo_offsets: tuple[float, ...]
     reference_mass: float | None = None     # evaluation only
     reference_inertia: float | None = None
+    mavlink: "MavlinkMap | None" = None
+
+
+@dataclass(frozen=True)
+class MavlinkMap:
+    """Where each turret's rotor and servo are in the MAVLink stream (interfaces.md section 4)."""
+    esc: tuple[int, ...]               # ESC number, 1-based: 1-4 in ESC_TELEMETRY_1_TO_4, 5-8 in _5_TO_8
+    servo_channel: tuple[int, ...]     # SERVO_OUTPUT_RAW servo<N>_raw, 1-16
+    servo_pwm_zero: tuple[float, ...]  # us at servo angle 0
+    servo_rad_per_us: tuple[float, ...]
+
+
+def _mavlink_map(path, section, n: int) -> MavlinkMap:
+    _check_keys(f"{path}: platform.mavlink", section, {"esc", "servo_channel", "servo_pwm_zero", "servo_rad_per_us"})
+    try:
+        m = MavlinkMap(tuple(int(v) for v in section["esc"]), tuple(int(v) for v in section["servo_channel"]),
+                       tuple(float(v) for v in section["servo_pwm_zero"]),
+                       tuple(float(v) for v in section["servo_rad_per_us"]))
+    except KeyError as exc:
+        raise ConfigError(f"{path}: platform.mavlink needs '{exc.args[0]}'") from None
+    for name in ("esc", "servo_channel", "servo_pwm_zero", "servo_rad_per_us"):
+        if len(getattr(m, name)) != n:
+            raise ConfigError(f"{path}: platform.mavlink.{name} has {len(getattr(m, name))} entries for {n} turrets")
+    if not all(1 <= e <= 8 for e in m.esc):
+        raise ConfigError(f"{path}: platform.mavlink.esc must be 1..8, got {list(m.esc)}")
+    if not all(1 <= c <= 16 for c in m.servo_channel):
+        raise ConfigError(f"{path}: platform.mavlink.servo_channel must be 1..16, got {list(m.servo_channel)}")
+    return m
 
 
 def _load(path) -> dict:
@@ -45,7 +74,7 @@ def load_platform(path) -> Platform:
     if "platform" not in data:
         raise ConfigError(f"{path}: no 'platform' section")
     p = data["platform"]
-    _check_keys(f"{path}: platform", p, {"name", "thrust_coefficient", "turrets", "servo_offsets", "servo_calibration"})
+    _check_keys(f"{path}: platform", p, {"name", "thrust_coefficient", "turrets", "servo_offsets", "mavlink"})
     try:
         turrets = tuple(str(t) for t in p["turrets"])
         k = float(p["thrust_coefficient"])
@@ -60,8 +89,8 @@ def load_platform(path) -> Platform:
         raise ConfigError(f"{path}: {len(offsets)} servo_offsets for {len(turrets)} turrets")
     ref = data.get("reference") or {}
     _check_keys(f"{path}: reference", ref, {"mass", "inertia"})
-    return Platform(str(p.get("name", "rospo")), k, turrets, offsets,
-                    ref.get("mass"), ref.get("inertia"))
+    mav = _mavlink_map(path, p["mavlink"], len(turrets)) if p.get("mavlink") else None
+    return Platform(str(p.get("name", "rospo")), k, turrets, offsets, ref.get("mass"), ref.get("inertia"), mav)
 
 
 def load_graph(path) -> Graph:
@@ -79,6 +108,8 @@ def load_graph(path) -> Graph:
 def platform_yaml(platform: Platform) -> str:
     doc = {"platform": {"name": platform.name, "thrust_coefficient": platform.thrust_coefficient,
                         "turrets": list(platform.turrets), "servo_offsets": list(platform.servo_offsets)}}
+    if platform.mavlink is not None:
+        doc["platform"]["mavlink"] = {k: list(v) for k, v in dataclasses.asdict(platform.mavlink).items()}
     if platform.reference_mass is not None:
         doc["reference"] = {"mass": platform.reference_mass, "inertia": platform.reference_inertia}
     return yaml.safe_dump(doc, sort_keys=False)
