@@ -29,15 +29,16 @@ def rotating_load(steps, friction=(0.0, 0.0)):
     return out, (c * ZC[0] - s * ZC[1], s * ZC[0] + c * ZC[1])
 
 
-def test_observer_converges_to_inertia_and_com_on_exact_data():
+@pytest.mark.parametrize("scheme, tolerance", [("midpoint", 0.005), ("backward_euler", 0.03)])
+def test_observer_converges_to_inertia_and_com_on_exact_data(scheme, tolerance):
     data, zc_end = rotating_load(15000)
-    obs = LoadObserver(TS, 1.0, 20.0, "none", 0.0, initial_inertia=1.5)
+    obs = LoadObserver(TS, 1.0, 20.0, "none", 0.0, initial_inertia=1.5, scheme=scheme)
     prev = data[0][1:]
     for omega, f, eta in data:
         obs.step(omega, *prev)          # forces held over the sample that ends at omega
         prev = (f, eta)
-    assert obs.inertia == pytest.approx(J, rel=0.01)
-    assert math.dist(obs.com_offset, zc_end) < 0.005
+    assert obs.inertia == pytest.approx(J, rel=tolerance)
+    assert math.dist(obs.com_offset, zc_end) < tolerance
 
 
 def test_observer_estimates_friction_when_asked():
@@ -54,15 +55,16 @@ def test_observer_estimates_friction_when_asked():
     assert aware.rotational_friction[0] == pytest.approx(0.2, abs=0.05)
 
 
+@pytest.mark.parametrize("scheme", ["midpoint", "backward_euler"])
 @pytest.mark.parametrize("friction", ["none", "viscous_coulomb"])
-def test_observer_lyapunov_function_never_increases(friction):
+def test_observer_lyapunov_function_never_increases(friction, scheme):
     """Two observers fed the same signals: their difference contracts in V's norm, every step."""
     rng = random.Random(3)
-    a = LoadObserver(TS, 1.0, 20.0, friction, 5.0, 0.4)
-    b = LoadObserver(TS, 1.0, 20.0, friction, 5.0, 2.0)
+    a = LoadObserver(TS, 1.0, 20.0, friction, 5.0, 0.4, scheme=scheme)
+    b = LoadObserver(TS, 1.0, 20.0, friction, 5.0, 2.0, scheme=scheme)
     active = 4 + (friction == "viscous_coulomb") * 2   # a disabled friction state stays 0
     b.state = [s + rng.uniform(-1, 1) if i < active else s for i, s in enumerate(b.state)]
-    v = a.lyapunov(b)
+    v = v0 = a.lyapunov(b)
     for _ in range(3000):
         y, f, eta = rng.uniform(-2, 2), (rng.uniform(-5, 5), rng.uniform(-5, 5)), rng.uniform(-2, 2)
         a.step(y, f, eta)
@@ -71,6 +73,7 @@ def test_observer_lyapunov_function_never_increases(friction):
         assert now <= v * (1 + 1e-12)
         v = now
     assert v < 0.5 * a.lyapunov(LoadObserver(TS, 1.0, 20.0, friction, 5.0, 2.0)) or v < 1e-3
+    assert v < v0 * 0.999, "the damping on e3 must take energy out"
 
 
 def test_mass_with_viscous_and_coulomb_friction():

@@ -155,7 +155,7 @@ class AgentEstimator:
         if (self.observer is None and self._kinematics_since is not None
                 and stamp - self._kinematics_since >= p.observer_delay * 1e9):
             self.observer = LoadObserver(p.sample_time, p.observer_ke, p.observer_k, p.observer_friction,
-                                         p.observer_friction_gain, p.initial_inertia, omega)
+                                         p.observer_friction_gain, p.initial_inertia, omega, p.observer_scheme)
             self._observer_since = stamp
         z_c = NAN2
         v_c = NAN2

@@ -17,10 +17,16 @@ import math
 
 from .friction import RATE_EPS, smooth_sign
 
+SCHEMES = ("midpoint", "backward_euler")   # backward_euler: the thesis' Simulink solver
+
 
 class LoadObserver:
     def __init__(self, sample_time: float, ke: float, k: float, friction: str,
-                 friction_gain: float, initial_inertia: float, initial_rate: float = 0.0):
+                 friction_gain: float, initial_inertia: float, initial_rate: float = 0.0,
+                 scheme: str = "midpoint"):
+        if scheme not in SCHEMES:
+            raise ValueError(f"observer scheme must be one of {SCHEMES}, got {scheme!r}")
+        self.scheme = scheme
         self.h = sample_time
         self.ke = ke
         self.k = k
@@ -34,7 +40,8 @@ class LoadObserver:
         if self._last_rate is None:
             self._last_rate = rate
             return
-        y = 0.5 * (self._last_rate + rate)
+        midpoint = self.scheme == "midpoint"
+        y = 0.5 * (self._last_rate + rate) if midpoint else rate
         self._last_rate = rate
         ke, k, g5, g6 = self.ke, self.k, self.g5, self.g6
         c1, c2, c3, c4, c5, c6 = self.state
@@ -56,7 +63,8 @@ class LoadObserver:
         m4 = -k * u3 * c3
         m5 = g5 * y * c3
         m6 = g6 * s * c3
-        hh = 0.5 * h
+        # midpoint: (I - h/2 M) n = chi + h f - h/2 M chi; backward Euler: (I - h M) n = chi + h f - h M chi
+        hh = 0.5 * h if midpoint else h
         b1 = c1 + h * f1 - hh * m1
         b2 = c2 + h * f2 - hh * m2
         b3 = c3 + h * f3 - hh * m3

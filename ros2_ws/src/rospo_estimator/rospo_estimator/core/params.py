@@ -39,6 +39,8 @@ class EstimatorParams:
     observer_friction: str = "viscous_coulomb"
     observer_friction_gain: float = 5.0
     initial_inertia: float = 1.0
+    # Stage 9: "midpoint" (second order, forces held over the sample) or "backward_euler" (the thesis').
+    observer_scheme: str = "midpoint"
     # Stage 9: samples between the consensus force/torque and the rate they are paired with.
     observer_input_delay: int = 2
     # Stage 9 starts this long after the robot's own kinematic stages settled, s.
@@ -61,6 +63,8 @@ class EstimatorParams:
         for name in ("observer_friction", "mass_friction"):
             if getattr(self, name) not in FRICTION_MODELS:
                 raise ValueError(f"{name} must be one of {FRICTION_MODELS}, got {getattr(self, name)!r}")
+        if self.observer_scheme not in ("midpoint", "backward_euler"):
+            raise ValueError(f"observer_scheme must be midpoint or backward_euler, got {self.observer_scheme!r}")
         if not 0.0 < self.direction_gain <= 1.0:
             raise ValueError(f"direction_gain must be in (0, 1], got {self.direction_gain}")
 
