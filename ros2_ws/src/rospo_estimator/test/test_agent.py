@@ -66,3 +66,18 @@ def test_lone_rejected_first_sample_says_no_data():
     net = NetworkRunner(GRAPH, PARAMS)
     message, estimate = net.agents[1].step(Measurement(10, (math.nan, 0.0), (0.0, 0.0)), {})
     assert estimate is None and message.stamp_ns == 0
+
+
+def test_a_diverging_observer_does_not_poison_the_network():
+    """Without friction terms the observer goes wrong on the frictional platform; the messages
+    must stay finite so neighbours keep accepting them and the kinematic stages stay right."""
+    import numpy as np
+    traj = simulated("rospo_noisy")
+    params = EstimatorParams(num_agents=4, observer_friction="none", mass_friction="none", agreement=False)
+    net = NetworkRunner(GRAPH, params)
+    results = net.run(agent_samples(traj))
+    for a in GRAPH.agents:
+        assert results[-1][a].rejected_messages == 0
+        omega = np.array([r[a].omega for r in results[-3000:]])
+        assert np.sqrt(np.mean((omega - traj.omega[-3000:]) ** 2)) < 0.05
+    assert all(math.isfinite(v) for m in net.messages.values() for v in m.flow)

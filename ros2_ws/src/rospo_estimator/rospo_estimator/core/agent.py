@@ -178,8 +178,12 @@ class AgentEstimator:
 
         own_mass = self.mass.mass
         if self.observer is not None:
-            w_obs, w_mass = 1.0, 0.0 if math.isnan(own_mass) else 1.0
-            self._raw = [w_obs, inertia, z_c[0], z_c[1], w_mass, w_mass * own_mass if w_mass else 0.0]
+            # Only finite, physical values enter the shared average: one diverging observer must
+            # not put a NaN into the running sums every neighbour checks and would then refuse.
+            usable = inertia > 0.0 and math.isfinite(inertia) and math.isfinite(z_c[0]) and math.isfinite(z_c[1])
+            mass_usable = own_mass > 0.0 and math.isfinite(own_mass)
+            self._raw = [1.0, inertia, z_c[0], z_c[1]] if usable else [0.0, 0.0, 0.0, 0.0]
+            self._raw += [1.0, own_mass] if mass_usable else [0.0, 0.0]
         mass = own_mass
         if p.agreement and self.observer is not None:
             # Averages of the robots' own outputs, each weighted by whether it has one yet.

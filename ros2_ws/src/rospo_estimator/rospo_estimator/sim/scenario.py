@@ -71,3 +71,12 @@ WHEEL_FRICTION = Friction(viscous=1.5, coulomb=0.4, rot_viscous=0.22, rot_coulom
 ROSPO_NOISY = ROSPO_IDEAL.with_(name="rospo_noisy", noise=MOCAP_LAB_NOISE, friction=WHEEL_FRICTION)
 
 SCENARIOS = {s.name: s for s in (ROSPO_IDEAL, ROSPO_NOISY)}
+
+
+def ring_scenario(n: int, seed: int = 1, duration: float = 20.0) -> Scenario:
+    """n turrets around a ROSPO-sized load, talking over a ring (every robot of degree 2)."""
+    import random
+    rng = random.Random(seed)
+    positions = tuple(_polar(40 + rng.uniform(-3, 3), 360.0 * k / n + rng.uniform(-5, 5) * 4 / n) for k in range(n))
+    edges = tuple((k, k % n + 1) for k in range(1, n + 1))
+    return ROSPO_NOISY.with_(name=f"ring_{n}", turret_positions=positions, edges=edges, duration=duration, seed=seed)
