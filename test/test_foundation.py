@@ -103,3 +103,30 @@ def test_rclpy_serialized_exchange_reads_in_rosbags():
     assert back.agent_id == 3 and back.sample == 99 and list(back.edge_ids) == [2, 4]
     assert list(back.flow) == [float(i) / 3 for i in range(27)]
     assert back.edge_z[1] == -0.2 and math.isnan(back.edge_z[2]) and math.isnan(back.omega)
+
+
+def test_launch_files_and_bringup_configs_are_well_formed():
+    import py_compile
+    from pathlib import Path
+
+    import yaml
+
+    from rospo_bringup.launcher import node_specs
+    from rospo_estimator.core.params import EstimatorParams
+    from rospo_estimator.files import load_graph, load_platform
+    from rospo_estimator.params_io import params_file_overrides
+
+    bringup = Path(__file__).resolve().parents[1] / "ros2_ws/src/rospo_bringup"
+    for launch in (bringup / "launch").glob("*.launch.py"):
+        py_compile.compile(str(launch), doraise=True)
+    graph = load_graph(bringup / "config/rospo_graph.yaml")
+    platform = load_platform(bringup / "config/rospo_platform.yaml")
+    assert platform.mavlink is not None and len(platform.turrets) == len(graph.agents) == 4
+    overrides = params_file_overrides(bringup / "config/estimator.yaml")
+    assert EstimatorParams(num_agents=4, **overrides) == EstimatorParams(num_agents=4)  # the defaults, exactly
+    assert "/**" in yaml.safe_load((bringup / "config/estimator.yaml").read_text())
+    specs = node_specs(graph, "p.yaml", "live", 0.01, "e.yaml")
+    agent2 = next(s for s in specs if s.name == "agent_2")
+    assert agent2.ros_args() == ["--ros-args", "-r", "__node:=agent_2", "-p", "agent_id:=2", "-p", "neighbors:=[1,3]",
+                                 "-p", "num_agents:=4", "-p", "mode:=live", "-p", "sample_time:=0.01",
+                                 "--params-file", "e.yaml"]

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import yaml
 
-from experiments import experiment, rospo
+from experiments import ROOT, experiment, rospo
 from rospo_estimator.core.network import NetworkRunner
 from rospo_estimator.core.params import EstimatorParams
 from rospo_estimator.experiment import read_experiment
@@ -20,12 +20,12 @@ def files(exp):
     return exp / "bag", exp / "platform.yaml", exp / "graph.yaml"
 
 
-def offline_estimates(exp):
+def offline_estimates(exp, **params):
     bag, platform, graph = files(exp)
     g = load_graph(graph)
     data = read_experiment(bag, load_platform(platform), g)
     ts = float(np.median(np.diff(data.stamps_ns))) * 1e-9
-    net = NetworkRunner(g, EstimatorParams(num_agents=len(g.agents), sample_time=ts))
+    net = NetworkRunner(g, EstimatorParams(num_agents=len(g.agents), sample_time=ts, **params))
     out = {a: [] for a in g.agents}
     for sample in data.samples:
         for a, e in net.step(sample).items():
@@ -37,11 +37,16 @@ def offline_estimates(exp):
 def test_lockstep_playback_equals_the_in_process_network_to_the_last_bit(tmp_path):
     exp = experiment("rospo_ideal", 35.0)
     bag, platform, graph = files(exp)
+    # A params file with one non-default value: the agents must read it, or nothing matches.
+    params = tmp_path / "estimator.yaml"
+    params.write_text(ROOT.joinpath("ros2_ws/src/rospo_bringup/config/estimator.yaml").read_text()
+                      .replace("consensus_order: 3", "consensus_order: 2"))
     run = rospo("play", bag, "--platform", platform, "--graph", graph, "--out", tmp_path / "run", "--lockstep",
-                "--no-plots")
+                "--no-plots", "--params", params)
     assert run.returncode == 0, run.stderr[-3000:] + run.stdout[-2000:]
     played = read_estimates(tmp_path / "run" / "estimates")
-    reference = offline_estimates(exp)
+    reference = offline_estimates(exp, consensus_order=2)
+    assert repr(dataclasses.astuple(reference[1][-1])) != repr(dataclasses.astuple(offline_estimates(exp)[1][-1]))
     assert sorted(played) == sorted(reference)
     for agent, rows in reference.items():
         assert len(played[agent]) == len(rows) == 3501

@@ -34,11 +34,13 @@ def parse_overrides(pairs) -> dict:
 
 
 def params_file_overrides(path) -> dict:
-    """The `ros__parameters` of every node in a ROS 2 params file that names estimator fields."""
+    """The `ros__parameters` of every node in a ROS 2 params file that names estimator fields.
+
+    num_agents and sample_time are left out: they come from the graph and from the data."""
     data = yaml.safe_load(open(path)) or {}
     out = {}
     for node in data.values():
         for name, value in ((node or {}).get("ros__parameters") or {}).items():
-            if name in EstimatorParams.names() and name != "num_agents":
+            if name in EstimatorParams.names() and name not in ("num_agents", "sample_time"):
                 out[name] = coerce(name, value)
     return out
