@@ -109,7 +109,7 @@ def main() -> None:
               "converged = inside 5 %, 5 %, 2 cm to the end)")
         print(f"{'scenario':12s} {'method':7s} {'ag':>3} {'m err':>8} {'J err':>8} {'z_C':>9} {'z_i':>9} "
               f"{'ω rms':>8} {'v_C rms':>11}   conv m, J, z_C [s]")
-        for name in ("rospo_ideal", "rospo_noisy"):
+        for name in ("rospo_ideal", "rospo_noisy", "rospo_payload"):
             traj = PlatformSimulator(SCENARIOS[name]).run()
             for method in ("rospo", "thesis"):
                 for row in accuracy(name, method, traj):

@@ -52,7 +52,21 @@ def test_noisy_frictional_scenario_meets_the_accuracy_targets(noisy):
         assert m["z_c"]["final_error"] < 0.03, (agent, m["z_c"])
 
 
-@pytest.mark.parametrize("scenario", ["ideal", "noisy"])
+@pytest.fixture(scope="module")
+def payload():
+    return run("rospo_payload")
+
+
+def test_off_centre_payload_com_is_found(payload):
+    """ROSPO's own CoM is only 1 cm from the contact centroid; with a payload it is 10 cm away."""
+    _, metrics = payload
+    for agent, m in metrics.items():
+        assert m["mass"]["final_error"] < 0.10, (agent, m["mass"])
+        assert m["inertia"]["final_error"] < 0.10, (agent, m["inertia"])
+        assert m["z_c"]["final_error"] < 0.03, (agent, m["z_c"])
+
+
+@pytest.mark.parametrize("scenario", ["ideal", "noisy", "payload"])
 def test_robots_agree_more_than_they_err(scenario, request):
     columns, metrics = request.getfixturevalue(scenario)
     for name in ("mass", "inertia", "z_c"):

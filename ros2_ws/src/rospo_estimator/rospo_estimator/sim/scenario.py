@@ -70,7 +70,14 @@ WHEEL_FRICTION = Friction(viscous=1.5, coulomb=0.4, rot_viscous=0.22, rot_coulom
 
 ROSPO_NOISY = ROSPO_IDEAL.with_(name="rospo_noisy", noise=MOCAP_LAB_NOISE, friction=WHEEL_FRICTION)
 
-SCENARIOS = {s.name: s for s in (ROSPO_IDEAL, ROSPO_NOISY)}
+# ROSPO carrying an off-centre payload: the CoM sits 9 cm from the contact centroid (instead
+# of about 1 cm), so that z_C is worth estimating; mass and inertia as the platform plus 1.2 kg.
+_SHIFT = (0.075, -0.05)
+ROSPO_PAYLOAD = ROSPO_NOISY.with_(
+    name="rospo_payload", mass=6.55, inertia=0.6156 + 1.2 * (0.075 ** 2 + 0.05 ** 2) + 0.004,
+    turret_positions=tuple((x + _SHIFT[0], y + _SHIFT[1]) for x, y in ROSPO_TURRETS), seed=2)
+
+SCENARIOS = {s.name: s for s in (ROSPO_IDEAL, ROSPO_NOISY, ROSPO_PAYLOAD)}
 
 
 def ring_scenario(n: int, seed: int = 1, duration: float = 20.0) -> Scenario:
