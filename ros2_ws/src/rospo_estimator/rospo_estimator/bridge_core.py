@@ -5,7 +5,9 @@ Every agent's sample must carry the same stamp, or neighbours could not pair the
 so the bridge resamples all streams onto the stamps of one grid stream (the first turret's
 twist), each taking its newest value at or before the grid stamp. In lockstep a grid stamp is
 resolved only once every stream has reached it, which makes the result independent of the order
-in which DDS delivers the topics; live, it is resolved at once with what has arrived.
+in which DDS delivers the topics. Live, it waits only for every turret's twist of that frame (a
+velocity one frame old under a new stamp would corrupt every relative velocity), or for the next
+frame to begin; forces take the newest rotor, servo and yaw values there are.
 """
 import bisect
 import math
@@ -117,8 +119,12 @@ class BridgeCore:
         streams = self._streams()
         while self._grid:
             stamp = self._grid[0]
-            if self.lockstep and not flush and not all(s.reached(stamp) for s in streams):
-                break
+            if not flush:
+                if self.lockstep and not all(s.reached(stamp) for s in streams):
+                    break
+                if (not self.lockstep and len(self._grid) == 1
+                        and not all(s.reached(stamp) for s in self.twist)):
+                    break
             self._grid.pop(0)
             out.append((stamp, self.sample(stamp)))
         if out:

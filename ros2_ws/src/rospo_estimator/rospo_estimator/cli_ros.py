@@ -150,31 +150,46 @@ def cmd_demo(args) -> None:
 
 def cmd_topics(args) -> None:
     import rclpy
+
+    from .player import message_class
     rclpy.init()
     node = rclpy.create_node("rospo_topics")
-    try:
-        end = time.monotonic() + args.wait
-        while time.monotonic() < end:
-            rclpy.spin_once(node, timeout_sec=0.1)
-        names = node.get_topic_names_and_types()
-        counts = {}
-        from .player import message_class
-        subs = []
-        for name, types in names:
+    counts, subs = {}, []
+
+    def watch():
+        for name, types in node.get_topic_names_and_types():
+            if name in counts:
+                continue
             try:
                 cls = message_class(types[0])
-            except (ImportError, AttributeError):
+            except (ImportError, AttributeError, ValueError):
                 continue
             counts[name] = 0
-            subs.append(node.create_subscription(cls, name, lambda _m, n=name: counts.__setitem__(n, counts[n] + 1),
-                                                 10, raw=True))
+            subs.append(node.create_subscription(
+                cls, name, lambda _m, n=name: counts.__setitem__(n, counts[n] + 1), 10, raw=True))
+
+    try:
+        # Discovery: at least 2 s, then until the list of topics has not grown for 1 s (or --wait).
+        start = time.monotonic()
+        seen, stable_since = 0, start
+        while time.monotonic() - start < args.wait:
+            rclpy.spin_once(node, timeout_sec=0.1)
+            now = len(node.get_topic_names_and_types())
+            if now != seen:
+                seen, stable_since = now, time.monotonic()
+            if time.monotonic() - start > 2.0 and time.monotonic() - stable_since > 1.0:
+                break
+        watch()
+        for name in counts:
+            counts[name] = 0
         end = time.monotonic() + args.window
         while time.monotonic() < end:
             rclpy.spin_once(node, timeout_sec=0.05)
-        for name, types in sorted(names):
-            rate = counts.get(name, 0) / args.window
-            print(f"{name:40s} {types[0]:36s} {rate:8.1f} Hz  pubs {node.count_publishers(name)} "
-                  f"subs {node.count_subscribers(name) - (1 if name in counts else 0)}")
+        for name, types in sorted(node.get_topic_names_and_types()):
+            rate = f"{counts[name] / args.window:8.1f} Hz" if name in counts else "       - Hz"
+            own = 1 if name in counts else 0
+            print(f"{name:36s} {types[0]:36s} {rate}  pubs {node.count_publishers(name)} "
+                  f"subs {node.count_subscribers(name) - own}")
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
@@ -236,7 +251,7 @@ def add_commands(sub, common, params) -> None:
     p.add_argument("--no-plots", action="store_true")
     p.set_defaults(func=cmd_demo, truth=None)
     p = sub.add_parser("topics", help="list the live topics with their types and rates")
-    p.add_argument("--wait", type=float, default=1.0, help="discovery time, s")
+    p.add_argument("--wait", type=float, default=6.0, help="longest discovery time, s")
     p.add_argument("--window", type=float, default=2.0, help="rate measurement window, s")
     p.set_defaults(func=cmd_topics)
     p = sub.add_parser("echo", help="print messages of one live topic")
