@@ -115,10 +115,17 @@ def test_a_killed_agent_does_not_stop_the_others_in_a_live_run(tmp_path):
     t0 = min(e.stamp_ns for rows in estimates.values() for e in rows)
     last = {a: (max(e.stamp_ns for e in rows) - t0) * 1e-9 for a, rows in estimates.items()}
     assert last[2] < 7.0, "agent 2 was killed at 5 s of playback"
+    truth = np.load(exp / "truth.npz")
+    omega_true = dict(zip(truth["stamps_ns"].tolist(), truth["omega"]))
     for a in (1, 3, 4):
         assert last[a] > 13.0, (a, last)
         late = [e for e in estimates[a] if (e.stamp_ns - t0) * 1e-9 > 9.0]
-        assert len(late) > 300 and all(math.isfinite(e.omega) for e in late[-100:] if a != 1)
+        assert len(late) > 300
+    # agents 3 and 4 still have their edge: their rate stays right after agent 2 died
+    for a in (3, 4):
+        late = [e for e in estimates[a] if (e.stamp_ns - t0) * 1e-9 > 9.0]
+        err = [e.omega - omega_true[e.stamp_ns] for e in late]
+        assert np.sqrt(np.mean(np.square(err))) < 0.02, a
     metrics = json.loads((tmp_path / "run" / "metrics.json").read_text())
     assert metrics["mode"] == "live"
     assert metrics["live"]["per_agent"]["1"]["fraction_processed"] > 0.9

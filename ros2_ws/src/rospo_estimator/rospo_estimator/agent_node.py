@@ -43,7 +43,7 @@ class AgentNode(Node):
         self._wrenches: dict[int, WrenchStamped] = {}
         self._ready = deque()
         self._inbox: dict[int, dict[int, object]] = {j: {} for j in self.core.neighbors}
-        self._latest: dict[int, object] = {}
+        self._received: dict[int, list] = {j: [] for j in self.core.neighbors}   # live: since the last step
         pub_qos, in_qos = qos.publisher_qos(self.mode), qos.input_qos(self.mode)
         self._exchange_pub = self.create_publisher(Exchange, f"/agent_{agent_id}/exchange", pub_qos)
         self._estimate_pub = self.create_publisher(LoadEstimate, f"/agent_{agent_id}/estimate", qos.estimate_qos())
@@ -78,7 +78,7 @@ class AgentNode(Node):
     def _on_exchange(self, j: int, msg: Exchange) -> None:
         message = exchange_from_ros(msg)
         if self.mode == "live":
-            self._latest[j] = message
+            self._received[j].append(message)
         else:
             self._inbox[j][message.sample] = message
             self._advance()
@@ -88,7 +88,8 @@ class AgentNode(Node):
         while self._ready:
             k = self.core.sample
             if self.mode == "live":
-                inbox = dict(self._latest)
+                inbox = {j: got for j, got in self._received.items() if got}
+                self._received = {j: [] for j in self.core.neighbors}
             elif k == 0:
                 inbox = {}
             else:

@@ -8,7 +8,7 @@ describe sample k-1 and stage 5 turns them forward by omega*Ts.
 """
 import math
 from collections import deque
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 
 from .average_consensus import AverageConsensus
 from .centroid import CentroidConsensus, agreed_edge
@@ -25,8 +25,11 @@ from .planar import rotate
 
 NAN2 = (NAN, NAN)
 _HISTORY = 64   # own velocities kept for pairing with late neighbour messages
+_BRIDGE_SAMPLES = 5   # an edge steps over this many lost samples; more restart its window
 # Channels of the agreement average after the three of stages 7-8: weights and weighted values.
 _AGREED = ("w_observer", "inertia", "z_c_x", "z_c_y", "w_mass", "mass")
+# Then the centroid state, whose network mean must be zero (see stage 5 below).
+_CENTROID = ("z_x", "z_y")
 
 
 class AgentEstimator:
@@ -46,37 +49,59 @@ class AgentEstimator:
                                        p.length_settle_tol, p.samples(p.length_settle_time))
                       for j in neighbors}
         self.centroid = CentroidConsensus(p.sample_time, p.rotate_centroid)
-        self.consensus = AverageConsensus(3 + len(_AGREED), p.consensus_order)
+        self.consensus = AverageConsensus(3 + len(_AGREED) + len(_CENTROID), p.consensus_order)
         self.observer: LoadObserver | None = None
         self._wrench_history: deque[tuple[tuple[float, float], float]] = deque(maxlen=p.observer_input_delay + 1)
         self.mass = MassEstimator(p.sample_time, p.samples(p.mass_window), p.mass_friction, p.mass_memory)
         self.omega = NAN
         self._raw = [0.0] * len(_AGREED)     # own outputs fed to the agreement average
+        self._centroid_mean = (0.0, 0.0)      # network mean of the centroid states, last step
         self.sample = 0                      # input samples handled (accepted or rejected)
         self.rejected_samples = 0
         self.rejected_messages = 0
         self._last_stamp: int | None = None
         self._history: deque[tuple[int, tuple[float, float]]] = deque(maxlen=_HISTORY)
         self._latest: dict[int, ExchangeMessage] = {}
+        self._received: dict[int, deque[ExchangeMessage]] = {j: deque(maxlen=_HISTORY) for j in neighbors}
+        self._sent_history: deque[ExchangeMessage] = deque(maxlen=_HISTORY)
+        self._edge_queue: dict[int, list[tuple[int, tuple[float, float]]]] = {}
         self._edge_stamp: dict[int, int] = {}
         self._sent: ExchangeMessage | None = None
         self._kinematics_since: int | None = None
         self._observer_since: int | None = None
 
     # -- inputs ---------------------------------------------------------------------------------
-    def _accept_messages(self, inbox: Mapping[int, ExchangeMessage]) -> None:
-        for j, msg in inbox.items():
-            if msg is None or msg is self._latest.get(j):
-                continue
-            previous = self._latest.get(j)
-            if (j not in self.edges or msg.agent_id != j or msg.problem() is not None
-                    or (previous is not None and msg.stamp_ns < previous.stamp_ns)):
-                self.rejected_messages += 1
-                continue
-            self._latest[j] = msg
+    def _accept_messages(self, inbox: Mapping[int, "ExchangeMessage | Sequence[ExchangeMessage]"]) -> None:
+        """Take each neighbour's new messages, oldest first; edges will consume every one."""
+        for j, got in inbox.items():
+            for msg in (got,) if isinstance(got, ExchangeMessage) or got is None else got:
+                if msg is None or msg is self._latest.get(j):
+                    continue
+                previous = self._latest.get(j)
+                if (j not in self.edges or msg.agent_id != j or msg.problem() is not None
+                        or (previous is not None and msg.stamp_ns < previous.stamp_ns)):
+                    self.rejected_messages += 1
+                    continue
+                self._latest[j] = msg
+                self._received[j].append(msg)
+                if msg.stamp_ns > 0:
+                    self._edge_queue.setdefault(j, []).append((msg.stamp_ns, msg.velocity))
 
     def _live(self, stamp_ns: int) -> list[tuple[int, ExchangeMessage]]:
         return [(j, m) for j, m in self._latest.items() if stamp_ns - m.stamp_ns <= self.timeout_ns]
+
+    def _paired(self, j: int) -> tuple[ExchangeMessage, ExchangeMessage] | None:
+        """(j's message, ours) of the newest sample stamp both of us have sent a message for."""
+        own_iter = reversed(self._sent_history)      # both newest first: the match is near the end
+        own = next(own_iter, None)
+        for theirs in reversed(self._received[j]):
+            while own is not None and own.stamp_ns > theirs.stamp_ns:
+                own = next(own_iter, None)
+            if own is None:
+                return None
+            if own.stamp_ns == theirs.stamp_ns:
+                return theirs, own
+        return None
 
     def _own_velocity(self, stamp_ns: int) -> tuple[float, float] | None:
         for stamp, velocity in reversed(self._history):
@@ -87,8 +112,9 @@ class AgentEstimator:
         return None
 
     # -- the step -------------------------------------------------------------------------------
-    def step(self, measurement: Measurement, inbox: Mapping[int, ExchangeMessage]) -> tuple[ExchangeMessage, Estimate | None]:
-        """Handle one input sample. A rejected sample leaves every estimate as it was."""
+    def step(self, measurement: Measurement, inbox) -> tuple[ExchangeMessage, Estimate | None]:
+        """Handle one input sample. inbox: per neighbour, its newest message or every message
+        received since the last step (oldest first). A rejected sample changes no estimate."""
         k = self.sample
         self.sample += 1
         self._accept_messages(inbox)
@@ -103,44 +129,66 @@ class AgentEstimator:
         p = self.params
         live = self._live(stamp)
 
-        # Stages 1-4 and 6 on each edge, pairing velocities of the same stamp.
-        for j, msg in live:
-            last = self._edge_stamp.get(j)
-            if last is not None and msg.stamp_ns <= last:
-                continue
-            own = self._own_velocity(msg.stamp_ns)
-            if own is None:
-                continue
-            edge = self.edges[j]
-            if last is not None and msg.stamp_ns - last != self.ts_ns:
-                edge.gap()
-            edge.step((own[0] - msg.velocity[0], own[1] - msg.velocity[1]))
-            self._edge_stamp[j] = msg.stamp_ns
+        # Stages 1-4 and 6 on each edge, pairing velocities of the same stamp, in stamp order.
+        # Live, a neighbour may be ahead: its data newer than our own sample waits in the queue.
         self._history.append((stamp, measurement.velocity))
-        rates = [e.omega for e in self.edges.values() if not math.isnan(e.length)]
+        for j, queued in self._edge_queue.items():
+            edge = self.edges[j]
+            waiting = []
+            for data_stamp, velocity in queued:
+                last = self._edge_stamp.get(j)
+                if last is not None and data_stamp <= last:
+                    continue
+                if data_stamp > stamp:
+                    waiting.append((data_stamp, velocity))
+                    continue
+                own = self._own_velocity(data_stamp)
+                if own is None:
+                    continue
+                steps = 1 if last is None else round((data_stamp - last) / self.ts_ns)
+                if steps > _BRIDGE_SAMPLES:
+                    edge.gap()
+                    steps = 1
+                edge.step((own[0] - velocity[0], own[1] - velocity[1]), max(1, steps))
+                self._edge_stamp[j] = data_stamp
+            queued[:] = waiting
+        # Stage 6: the mean over edges with a length whose neighbour is still heard from.
+        rates = [e.omega for j, e in self.edges.items()
+                 if not math.isnan(e.length) and stamp - self._edge_stamp.get(j, 0) <= self.timeout_ns]
         self.omega = sum(rates) / len(rates) if rates else NAN
         omega = 0.0 if math.isnan(self.omega) else self.omega
 
-        # Stage 5: centroid consensus on agreed edge vectors.
+        # Stage 5: centroid consensus on agreed edge vectors. Each neighbour's message is paired
+        # with our own of the same sample (in lockstep: both of sample k-1).
         degree = len(self.neighbors)
-        sent = self._sent
+        pairs = []
+        for j, latest in live:
+            pair = self._paired(j)
+            if pair is not None:
+                pairs.append((j, *pair))
         terms = []
-        if sent is not None:
-            for j, msg in live:
-                theirs = msg.edge(self.agent_id)
-                own_edge = sent.edge(j)
-                if theirs is None or own_edge is None:
-                    continue
-                weight = metropolis_weight(degree, msg.degree)
-                terms.append((weight, msg.centroid,
-                              agreed_edge(own_edge, theirs, self.edges[j].omega, p.sample_time)))
-        z_i = self.centroid.step(terms, omega)
+        for j, theirs, own_msg in pairs:
+            their_edge = theirs.edge(self.agent_id)
+            own_edge = own_msg.edge(j)
+            if their_edge is None or own_edge is None:
+                continue
+            weight = metropolis_weight(degree, theirs.degree)
+            terms.append((weight, theirs.centroid,
+                          agreed_edge(own_edge, their_edge, self.edges[j].omega, p.sample_time)))
+        state = self.centroid.step(terms, omega)
+        # The update keeps sum_i z_i = 0 only while both ends of an edge use opposite vectors at
+        # the same step; live, with messages late or reordered, they do not quite, and the error
+        # piles up in the sum, which no robot sees. It is common to all robots and the iteration
+        # is blind to a common offset, so subtracting the network mean of the states (tracked by
+        # the running-sum consensus, which timing cannot upset) removes it exactly.
+        z_i = (state[0] - self._centroid_mean[0], state[1] - self._centroid_mean[1])
 
         # Stages 7-8: dynamic average consensus of f_i and of z_i x f_i + tau_i.
         fx, fy = measurement.force
         torque_term = z_i[0] * fy - z_i[1] * fx + measurement.torque
-        flows = [(metropolis_weight(degree, m.degree), m.flow) for _, m in live]
-        mean = self.consensus.step([fx, fy, torque_term, *self._raw], flows)
+        flows = [(metropolis_weight(degree, theirs.degree), theirs.flow, own_msg.flow) for _, theirs, own_msg in pairs]
+        mean = self.consensus.step([fx, fy, torque_term, *self._raw, *state], flows)
+        self._centroid_mean = (mean[-2], mean[-1])
         n = p.num_agents
         total_force = (n * mean[0], n * mean[1])          # f~ = n f_mean (n known, as the thesis)
         total_torque = n * mean[2]
@@ -187,7 +235,7 @@ class AgentEstimator:
         mass = own_mass
         if p.agreement and self.observer is not None:
             # Averages of the robots' own outputs, each weighted by whether it has one yet.
-            _, _, _, aw, aj, azx, azy, amw, am = mean
+            _, _, _, aw, aj, azx, azy, amw, am, _, _ = mean
             if aw > 0.5 / n:
                 inertia, z_c = aj / aw, (azx / aw, azy / aw)
             if not math.isnan(own_mass) and amw > 0.5 / n:
@@ -212,6 +260,7 @@ class AgentEstimator:
             rejected_messages=self.rejected_messages)
         message = self._message(k, stamp, measurement.velocity)
         self._sent = message
+        self._sent_history.append(message)
         return message, estimate
 
     def _message(self, k: int, stamp: int, velocity) -> ExchangeMessage:

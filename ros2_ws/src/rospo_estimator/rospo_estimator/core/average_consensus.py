@@ -8,10 +8,11 @@ averaging the output of stage s-1, keeps the sum exact at every stage and shrink
 order of the m-th difference of r (Zhu & Martinez' higher-order estimator).
 
 Each stage is written with running sums X_i(k) = sum_{l<=k} x_i(l):
-    x_i(k) = r_i(k) + sum_j W_ij (X_j(k-1) - X_i(k-1)),
-the same recursion when nothing is lost, but what robot j has sent is never lost: a missing
-message only delays its share until the next one arrives (as in robust ratio consensus over
-lossy links). The network sum equals sum r whenever every robot holds its neighbours' latest sums.
+    x_i(k) = r_i(k) + sum_j W_ij (X_j(m) - X_i(m)),
+with m the newest sample both robots have a sum for (k-1 when nothing is late). It is the same
+recursion when nothing is lost, but what robot j has sent is never lost: a missing or late
+message only delays its share. Taking both sums at the same sample matters: mixing X_j(k) with
+X_i(k-1) would be off by W_ij x_j, a third of the mean, at every step the timing stays skewed.
 """
 
 
@@ -24,10 +25,12 @@ class AverageConsensus:
         self.value = [0.0] * dimension            # output of the last stage: the estimated mean
         self.flow = [0.0] * (dimension * order)   # running sums of every stage, sent to neighbours
 
-    def step(self, reference: list[float], neighbor_flows: list[tuple[float, list[float]]]) -> list[float]:
-        """reference: r_i(k); neighbor_flows: (W_ij, flow of j's latest message) per live neighbour."""
+    def step(self, reference: list[float], neighbor_flows) -> list[float]:
+        """reference: r_i(k); neighbor_flows: per live neighbour (W_ij, X_j, X_i) with both sums
+        of the same sample, or (W_ij, X_j) to pair X_j with this robot's latest sums."""
         dim = self.dimension
         own = self.flow
+        pairs = [(f[0], f[1], f[2] if len(f) > 2 else own) for f in neighbor_flows]
         flow = list(own)
         value = list(reference)
         for stage in range(self.order):
@@ -35,11 +38,10 @@ class AverageConsensus:
             for d in range(dim):
                 c = base + d
                 x = value[d]
-                mine = own[c]
-                for weight, theirs in neighbor_flows:
-                    x += weight * (theirs[c] - mine)
+                for weight, theirs, mine in pairs:
+                    x += weight * (theirs[c] - mine[c])
                 value[d] = x
-                flow[c] = mine + x
+                flow[c] = own[c] + x
         self.value = value
         self.flow = flow
         return value

@@ -56,17 +56,19 @@ class EdgeEstimator:
         return -math.copysign(abs(self.length), self.omega)
 
     def gap(self) -> None:
-        """Samples were lost: the windowed relation needs consecutive samples again."""
+        """Too many samples were lost to bridge: the window starts again."""
         self._history.clear()
         self._last_rate = None
 
-    def step(self, rate: Vec) -> None:
-        """Consume z_ij dot = v_i - v_j of one sample (stage 1 is the caller's subtraction)."""
+    def step(self, rate: Vec, samples: int = 1) -> None:
+        """Consume z_ij dot = v_i - v_j of one sample (stage 1 is the caller's subtraction),
+        `samples` sample times after the previous one: a few lost samples are bridged, since
+        the windowed relation holds over any span and the integral steps over the gap."""
         rx, ry = rate
         speed = math.hypot(rx, ry)
         predicted = None
         if self.direction is not None:
-            predicted = rotate(self.direction, self.omega * self.ts)
+            predicted = rotate(self.direction, self.omega * self.ts * samples)
         if speed > self.threshold:
             # Stage 2: the measured direction Q zdot/|zdot|, up to sign.
             mx, my = -ry / speed, rx / speed
@@ -88,7 +90,7 @@ class EdgeEstimator:
 
         last = self._last_rate
         if last is not None:
-            half = 0.5 * self.ts
+            half = 0.5 * self.ts * samples
             self._integral = (self._integral[0] + half * (rx + last[0]),
                               self._integral[1] + half * (ry + last[1]))
         self._last_rate = rate

@@ -39,3 +39,44 @@ class NetworkRunner:
     @property
     def messages(self) -> dict[int, ExchangeMessage]:
         return dict(self._outbox)
+
+
+class LiveNetwork:
+    """The live mode's semantics in one process, reproducibly: each message reaches each
+    neighbour after a random delay of 0..max_delay samples or not at all, robots step in a
+    random order, and each gets every message that arrived since its last step. Like a DDS
+    reader, a link never delivers an older message after a newer one."""
+
+    def __init__(self, graph: Graph, params: EstimatorParams, seed: int = 0, max_delay: int = 2,
+                 loss: float = 0.0):
+        import random
+        self.rng = random.Random(seed)
+        self.graph, self.max_delay, self.loss = graph, max_delay, loss
+        self.agents = {a: AgentEstimator(a, graph.neighbors(a), params) for a in graph.agents}
+        self._in_flight: list[tuple[int, int, int, ExchangeMessage]] = []   # (due, seq, to, message)
+        self._seq = 0
+        self._k = 0
+        self._link_due: dict[tuple[int, int], int] = {}
+
+    def step(self, measurements: dict[int, Measurement]) -> dict[int, Estimate | None]:
+        order = list(self.agents)
+        self.rng.shuffle(order)
+        estimates = {}
+        for a in order:
+            due = sorted(m for m in self._in_flight if m[0] <= self._k and m[2] == a)
+            self._in_flight = [m for m in self._in_flight if not (m[0] <= self._k and m[2] == a)]
+            inbox: dict[int, list[ExchangeMessage]] = {}
+            for _, _, _, msg in due:
+                inbox.setdefault(msg.agent_id, []).append(msg)
+            message, estimates[a] = self.agents[a].step(measurements[a], inbox)
+            for j in self.agents[a].neighbors:
+                if self.rng.random() >= self.loss:
+                    self._seq += 1
+                    due = max(self._k + self.rng.randint(0, self.max_delay), self._link_due.get((a, j), 0))
+                    self._link_due[(a, j)] = due
+                    self._in_flight.append((due, self._seq, j, message))
+        self._k += 1
+        return estimates
+
+    def run(self, samples: Iterable[dict[int, Measurement]]) -> list[dict[int, Estimate | None]]:
+        return [self.step(m) for m in samples]
