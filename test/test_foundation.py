@@ -130,3 +130,20 @@ def test_launch_files_and_bringup_configs_are_well_formed():
     assert agent2.ros_args() == ["--ros-args", "-r", "__node:=agent_2", "-p", "agent_id:=2", "-p", "neighbors:=[1,3]",
                                  "-p", "num_agents:=4", "-p", "mode:=live", "-p", "sample_time:=0.01",
                                  "--params-file", "e.yaml"]
+
+
+def test_topics_and_echo_see_a_live_publisher():
+    from experiments import rospo
+    pub = python(PUBLISHER.replace("range(200)", "range(100000)"), "topics-pub")
+    try:
+        listing = rospo("topics", "--window", "1.0", timeout=60)
+        echo = rospo("echo", "/agent_7/estimate", "--count", "1", timeout=60)
+    finally:
+        pub.stop()
+    assert listing.returncode == 0, listing.stderr
+    line = next(line for line in listing.stdout.splitlines() if line.startswith("/agent_7/estimate"))
+    assert "rospo_msgs/msg/LoadEstimate" in line and " Hz" in line and "pubs 1" in line
+    rate = float(line.split("LoadEstimate")[1].split("Hz")[0])
+    assert rate > 5.0
+    assert echo.returncode == 0, echo.stderr
+    assert "agent_id: 7" in echo.stdout and "mass: 5.35" in echo.stdout and "z_c.y: nan" in echo.stdout

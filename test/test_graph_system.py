@@ -57,6 +57,11 @@ def test_lockstep_playback_equals_the_in_process_network_to_the_last_bit(tmp_pat
     assert reference[1][-1].stages_ready == 0b11111111111
     metrics = json.loads((tmp_path / "run" / "metrics.json").read_text())
     assert metrics["mode"] == "lockstep" and metrics["samples_sent"] == 3501
+    # `evaluate` of the recorded run gives the metrics `play` wrote
+    again = rospo("evaluate", bag, "--platform", platform, "--graph", graph, tmp_path / "run",
+                  "--out", tmp_path / "again", "--no-plots")
+    assert again.returncode == 0, again.stderr
+    assert json.loads((tmp_path / "again" / "metrics.json").read_text())["agents"] == metrics["agents"]
 
 
 def _without_topic(exp, topic, dest):
@@ -144,3 +149,22 @@ def test_bridge_forces_equal_the_simulators_within_its_noise(scenario):
     else:
         # rotor speed 1 % (2 % in thrust), servo 0.01 rad, yaw 0.002 rad: about 2.3 % RMS
         assert 0.01 < np.sqrt(np.mean(err ** 2)) < 0.035
+
+
+def test_record_all_topics_and_plots(tmp_path):
+    from rospo_estimator import bags
+    exp = experiment("rospo_ideal", 3.0)
+    bag, platform, graph = files(exp)
+    run = rospo("play", bag, "--platform", platform, "--graph", graph, "--out", tmp_path / "run", "--lockstep",
+                "--record-all")
+    assert run.returncode == 0, run.stderr[-3000:]
+    topics = bags.bag_topics(tmp_path / "run" / "all_topics")
+    for a in (1, 2, 3, 4):
+        for name in ("force", "contact_twist", "exchange"):
+            assert f"/agent_{a}/{name}" in topics
+    counts = {}
+    for topic, _, _ in bags.read_messages(tmp_path / "run" / "all_topics"):
+        counts[topic] = counts.get(topic, 0) + 1
+    assert counts["/agent_3/exchange"] == 301 and counts["/rospo/joint_states"] == 301
+    assert {p.name for p in (tmp_path / "run").glob("*.png")} == {
+        "mass.png", "inertia.png", "z_c.png", "z_i.png", "omega.png", "v_c.png"}
