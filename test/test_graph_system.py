@@ -1,8 +1,6 @@
 """The ROS graph across real processes over DDS on loopback: bridge, agents, player and recorder."""
 import dataclasses
 import json
-import math
-import shutil
 
 import numpy as np
 import pytest

@@ -98,6 +98,15 @@ def bag_topics(path) -> dict[str, str]:
         return {c.topic: c.msgtype for c in reader.connections}
 
 
+def estimate_from_msg(m):
+    """A core Estimate from a LoadEstimate, whether rosbags' or rclpy's (same field names)."""
+    from .core.messages import Estimate
+    return Estimate(agent_id=m.agent_id, sample=m.sample, stamp_ns=stamp_ns(m.header), mass=m.mass,
+                    inertia=m.inertia, z_i=(m.z_i.x, m.z_i.y), z_c=(m.z_c.x, m.z_c.y), omega=m.omega,
+                    v_c=(m.v_c.x, m.v_c.y), stages_ready=m.stages_ready, rejected_samples=m.rejected_samples,
+                    rejected_messages=m.rejected_messages)
+
+
 def estimate_message(estimate):
     """A rospo_msgs/msg/LoadEstimate for a core Estimate."""
     store = typestore()

@@ -110,8 +110,7 @@ def _quaternion(store, yaw: float):
 
 
 def write_experiment(traj, out_dir, compress: bool = True) -> Path:
-    """out_dir/{bag/, platform.yaml, graph.yaml, truth.npz}; returns the bag path."""
-    from .sim.platform import Trajectory   # noqa: F401  (documentation of the argument's type)
+    """A simulated Trajectory as out_dir/{bag/, platform.yaml, graph.yaml, truth.npz}; returns the bag path."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     sc = traj.scenario

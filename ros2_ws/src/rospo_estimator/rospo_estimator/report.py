@@ -54,10 +54,7 @@ def read_estimates(path) -> dict[int, list[Estimate]]:
     for topic, _, m in bags.read_messages(path):
         if not topic.endswith("/estimate"):
             continue
-        e = Estimate(agent_id=m.agent_id, sample=m.sample, stamp_ns=bags.stamp_ns(m.header), mass=m.mass,
-                     inertia=m.inertia, z_i=(m.z_i.x, m.z_i.y), z_c=(m.z_c.x, m.z_c.y), omega=m.omega,
-                     v_c=(m.v_c.x, m.v_c.y), stages_ready=m.stages_ready, rejected_samples=m.rejected_samples,
-                     rejected_messages=m.rejected_messages)
+        e = bags.estimate_from_msg(m)
         out.setdefault(m.agent_id, []).append(e)
     return out
 

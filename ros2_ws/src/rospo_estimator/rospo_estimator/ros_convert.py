@@ -4,6 +4,7 @@ from geometry_msgs.msg import TwistStamped, WrenchStamped
 
 from rospo_msgs.msg import Exchange, LoadEstimate
 
+from .bags import estimate_from_msg
 from .core.messages import Estimate, ExchangeMessage, Measurement
 
 NS = 1_000_000_000
@@ -65,7 +66,4 @@ def estimate_to_ros(e: Estimate) -> LoadEstimate:
 
 
 def estimate_from_ros(m: LoadEstimate) -> Estimate:
-    return Estimate(agent_id=m.agent_id, sample=m.sample, stamp_ns=to_ns(m.header.stamp), mass=m.mass,
-                    inertia=m.inertia, z_i=(m.z_i.x, m.z_i.y), z_c=(m.z_c.x, m.z_c.y), omega=m.omega,
-                    v_c=(m.v_c.x, m.v_c.y), stages_ready=m.stages_ready, rejected_samples=m.rejected_samples,
-                    rejected_messages=m.rejected_messages)
+    return estimate_from_msg(m)

@@ -81,3 +81,14 @@ def test_a_diverging_observer_does_not_poison_the_network():
         omega = np.array([r[a].omega for r in results[-3000:]])
         assert np.sqrt(np.mean((omega - traj.omega[-3000:]) ** 2)) < 0.05
     assert all(math.isfinite(v) for m in net.messages.values() for v in m.flow)
+
+
+@pytest.mark.parametrize("field, value", [
+    ("flow", (math.inf,) + (0.0,) * 32), ("flow", (1e308, 1e308) + (0.0,) * 31),
+    ("velocity", (math.nan, 0.0)), ("centroid", (0.0, -math.inf)),
+    ("edge_z", (math.inf, -math.inf)), ("omega", -math.inf)])
+def test_message_checks(field, value):
+    from rospo_estimator.core.messages import ExchangeMessage
+    ok = ExchangeMessage(1, 0, 10, 1, (0.0, 0.0), (0.0, 0.0), math.nan, (2,), (math.nan, math.nan), (0.0,) * 33)
+    assert ok.problem() is None
+    assert dataclasses.replace(ok, **{field: value}).problem() is not None

@@ -53,12 +53,13 @@ class ExchangeMessage:
         return (x, y)
 
     def problem(self) -> str | None:
-        values = (*self.velocity, *self.centroid, *self.flow)
-        if not all(math.isfinite(v) for v in values):
+        # NaN and inf survive a sum (one C loop instead of a check per value); a sum that
+        # overflows holds values no load has, and is refused as well.
+        if not math.isfinite(sum(self.velocity) + sum(self.centroid) + sum(self.flow)):
             return "non-finite value"
         if len(self.edge_z) != 2 * len(self.edge_ids):
             return "edge_z does not match edge_ids"
-        if any(math.isinf(v) for v in self.edge_z) or math.isinf(self.omega):
+        if any(math.isinf(v) for v in self.edge_z) or math.isinf(self.omega):   # NaN means "not yet"
             return "infinite value"
         if self.degree < 1:
             return "degree below 1"

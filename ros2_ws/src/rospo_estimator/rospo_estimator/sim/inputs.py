@@ -1,6 +1,4 @@
 """Per-robot measurements of a simulated trajectory, as the bridge would hand them to the agents."""
-import numpy as np
-
 from ..core.messages import Measurement
 from .platform import Trajectory, measured_forces
 

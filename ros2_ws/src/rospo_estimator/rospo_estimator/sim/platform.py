@@ -100,7 +100,7 @@ class PlatformSimulator:
 
     def run(self) -> Trajectory:
         sc = self.sc
-        n, steps = sc.num_turrets, int(round(sc.duration * sc.rate_hz)) + 1
+        steps = int(round(sc.duration * sc.rate_hz)) + 1
         ts = 1.0 / sc.rate_hz
         h = ts / sc.substeps
         state = np.zeros(6)
