@@ -1,0 +1,76 @@
+"""The agent executable as a robot starts it: the command line of interfaces.md section 3."""
+from processes import Process, python
+from rospo_bringup.launcher import NodeSpec, executable_path
+
+FEEDER = r'''
+import sys, time, rclpy
+from geometry_msgs.msg import TwistStamped, WrenchStamped
+from rospo_msgs.msg import LoadEstimate, Exchange
+rclpy.init()
+node = rclpy.create_node("feeder")
+got, exchanged = [], []
+node.create_subscription(LoadEstimate, "/agent_2/estimate", got.append, 100)
+node.create_subscription(Exchange, "/agent_2/exchange", exchanged.append, 100)
+twist = node.create_publisher(TwistStamped, "/agent_2/contact_twist", 100)
+force = node.create_publisher(WrenchStamped, "/agent_2/force", 100)
+end = time.monotonic() + 30
+while time.monotonic() < end and not (node.count_subscribers("/agent_2/force") and node.count_subscribers("/agent_2/contact_twist")):
+    rclpy.spin_once(node, timeout_sec=0.1)
+for _ in range(5):
+    rclpy.spin_once(node, timeout_sec=0.1)
+for k in range(50):
+    t, w = TwistStamped(), WrenchStamped()
+    for m in (t, w):
+        m.header.stamp.sec, m.header.stamp.nanosec, m.header.frame_id = 100, k * 10_000_000, "world"
+    t.twist.linear.x, w.wrench.force.y = 0.1, 0.5
+    if k == 20:
+        w.wrench.force.x = float("nan")
+    twist.publish(t); force.publish(w)
+    due = time.monotonic() + 0.01          # at the sample rate, as a robot's inputs come
+    while time.monotonic() < due:
+        rclpy.spin_once(node, timeout_sec=0.002)
+end = time.monotonic() + 10
+while time.monotonic() < end and len(exchanged) < 50:
+    rclpy.spin_once(node, timeout_sec=0.05)
+print("ESTIMATES", len(got), "EXCHANGED", len(exchanged), "REJECTED", max(e.rejected_samples for e in got), flush=True)
+'''
+
+
+def agent_command(*params):
+    spec = NodeSpec("agent", "rospo_estimator", "agent")
+    args = ["--ros-args"]
+    for p in params:
+        args += ["-p", p]
+    return [str(executable_path(spec)), *args]
+
+
+def test_the_spec_command_line_starts_a_robot_that_survives_silent_neighbours():
+    agent = Process(agent_command("agent_id:=2", "neighbors:=[1,3]", "num_agents:=4"), "agent2")
+    feeder = python(FEEDER, "feeder")
+    try:
+        assert feeder.wait(timeout=90) == 0, feeder.output() + agent.output()
+        assert agent.alive(), agent.output()
+    finally:
+        feeder.stop()
+        agent.stop()
+    line = next(line for line in feeder.output().splitlines() if line.startswith("ESTIMATES"))
+    _, estimates, _, exchanged, _, rejected = line.split()
+    assert int(exchanged) == 50          # one exchange message per input sample, even the bad one
+    assert int(estimates) == 49           # none for the NaN sample
+    assert int(rejected) == 1
+    assert "agent 2: 50 samples handled, 1 rejected, 0 neighbour messages rejected" in agent.output()
+
+
+def test_bad_agent_parameters_are_refused_with_one_line():
+    for params, words in ((("agent_id:=2", "neighbors:=[2,3]", "num_agents:=4"), "itself"),
+                          (("neighbors:=[1,3]", "num_agents:=4"), "agent_id"),
+                          (("agent_id:=2", "neighbors:=[1,3]", "num_agents:=4", "mode:=fast"), "mode"),
+                          (("agent_id:=2", "neighbors:=[1,3]", "num_agents:=4", "observer_friction:=lots"),
+                           "observer_friction")):
+        proc = Process(agent_command(*params), "bad-agent")
+        try:
+            code = proc.wait(timeout=30)
+        finally:
+            proc.stop()
+        out = proc.output().strip().splitlines()
+        assert code != 0 and any(words in line for line in out[-2:]), (params, out)
