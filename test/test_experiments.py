@@ -1,0 +1,97 @@
+"""Experiment bags as the interfaces allow them: sqlite3, other rates, late and missing
+messages, joints in any order, no truth (the thesis' motion-capture references)."""
+import json
+import random
+import shutil
+
+import numpy as np
+from rosbags.rosbag2 import Writer
+from rosbags.rosbag2.writer import StoragePlugin
+
+from experiments import experiment, rospo
+from rospo_estimator import bags
+from rospo_estimator.experiment import read_experiment
+from rospo_estimator.files import load_graph, load_platform
+
+
+def rewrite(src, dst, storage=StoragePlugin.MCAP, keep=None, delay_ns=None, transform=None):
+    """Copy a bag, dropping, delaying (bag time only) or changing messages."""
+    store = bags.typestore()
+    types = bags.bag_topics(src)
+    rows = []
+    for topic, t, msg in bags.read_messages(src):
+        if keep and not keep(topic, msg):
+            continue
+        if transform:
+            msg = transform(topic, msg)
+        rows.append((t + (delay_ns(topic) if delay_ns else 0), topic, msg))
+    rows.sort(key=lambda r: r[0])
+    with Writer(dst, version=9, storage_plugin=storage) as w:
+        conns = {t: w.add_connection(t, m, typestore=store) for t, m in types.items()}
+        for t, topic, msg in rows:
+            w.write(conns[topic], t, bytes(store.serialize_cdr(msg, types[topic])))
+
+
+def forces(exp, bag):
+    data = read_experiment(bag, load_platform(exp / "platform.yaml"), load_graph(exp / "graph.yaml"))
+    return data, np.array([[s[a].force for a in (1, 2, 3, 4)] for s in data.samples])
+
+
+def test_sqlite3_bags_are_read_like_mcap(tmp_path):
+    exp = experiment("rospo_noisy", 4.0)
+    rewrite(exp / "bag", tmp_path / "sqlite", storage=StoragePlugin.SQLITE3)
+    assert list((tmp_path / "sqlite").glob("*.db3"))
+    _, a = forces(exp, exp / "bag")
+    _, b = forces(exp, tmp_path / "sqlite")
+    assert np.array_equal(a, b)
+
+
+def test_other_rates_late_topics_shuffled_and_extra_joints(tmp_path):
+    exp = experiment("rospo_ideal", 6.0)
+    rng = random.Random(3)
+
+    def keep(topic, msg):   # joint states at 50 Hz, one platform pose in 20 lost
+        ns = bags.stamp_ns(msg.header)
+        if topic == bags.JOINT_STATES:
+            return (ns // 10_000_000) % 2 == 0
+        if topic == bags.PLATFORM_POSE:
+            return rng.random() > 0.05
+        return True
+
+    def shuffle(topic, msg):
+        if topic != bags.JOINT_STATES:
+            return msg
+        order = list(range(len(msg.name)))
+        rng.shuffle(order)
+        JointState = bags.typestore().types[bags.JOINT_STATE]
+        return JointState(header=msg.header, name=[msg.name[i] for i in order] + ["wheel_1"],
+                          position=np.array([msg.position[i] for i in order] + [3.0]),
+                          velocity=np.array([msg.velocity[i] for i in order] + [9.0]), effort=np.zeros(0))
+
+    # the platform pose is written 30 ms late in bag time: header stamps are the time base
+    rewrite(exp / "bag", tmp_path / "odd", keep=keep, transform=shuffle,
+            delay_ns=lambda t: 30_000_000 if t == bags.PLATFORM_POSE else 0)
+    data, got = forces(exp, tmp_path / "odd")
+    truth = np.load(exp / "truth.npz")
+    assert np.array_equal(data.stamps_ns, truth["stamps_ns"])        # every turret-twist stamp kept
+    err = np.linalg.norm(got - truth["f_i"], axis=2) / np.mean(np.linalg.norm(truth["f_i"], axis=2))
+    # forces held from the newest joint state at or before each stamp (at most 10 ms old)
+    assert np.median(err) < 0.02 and err.max() < 0.1
+
+
+def test_evaluation_without_truth_uses_the_motion_capture_references(tmp_path):
+    exp = experiment("rospo_ideal", 35.0)
+    plain = tmp_path / "exp"
+    shutil.copytree(exp, plain)
+    (plain / "truth.npz").unlink()
+    run = rospo("offline", plain / "bag", "--platform", plain / "platform.yaml", "--graph", plain / "graph.yaml",
+                "--out", tmp_path / "run", "--no-plots")
+    assert run.returncode == 0, run.stderr
+    metrics = json.loads((tmp_path / "run" / "metrics.json").read_text())
+    assert metrics["reference_source"].startswith("motion-capture")
+    for m in metrics["agents"].values():
+        assert m["z_i"]["rms_error_last_third"] < 0.01       # ideal: mocap poses are exact
+        assert m["omega"]["rms_error_last_third"] < 0.01
+        assert m["v_c"]["rms_error_last_third"] < 0.02
+        assert m["mass"]["final_error"] is None or m["mass"]["final_error"] < 0.05   # starts near 30 s
+    assert metrics["reference"] == {"mass": 5.35, "inertia": 0.6156}                 # from the platform file
