@@ -18,7 +18,7 @@ while time.monotonic() < end and not (node.count_subscribers("/agent_2/force") a
     rclpy.spin_once(node, timeout_sec=0.1)
 for _ in range(5):
     rclpy.spin_once(node, timeout_sec=0.1)
-for k in range(50):
+for k in range(int(sys.argv[1]) if len(sys.argv) > 1 else 50):
     t, w = TwistStamped(), WrenchStamped()
     for m in (t, w):
         m.header.stamp.sec, m.header.stamp.nanosec, m.header.frame_id = 100, k * 10_000_000, "world"
@@ -74,3 +74,17 @@ def test_bad_agent_parameters_are_refused_with_one_line():
             proc.stop()
         out = proc.output().strip().splitlines()
         assert code != 0 and any(words in line for line in out[-2:]), (params, out)
+
+
+def test_an_agent_says_when_sample_time_does_not_match_its_inputs():
+    """Inputs every 10 ms, sample_time 8 ms: the agent logs what to set."""
+    import sys
+    agent = Process(agent_command("agent_id:=2", "neighbors:=[1,3]", "num_agents:=4", "sample_time:=0.008"),
+                    "agent-rate")
+    feeder = Process([sys.executable, "-c", FEEDER, "120"], "feeder-rate")
+    try:
+        feeder.wait(timeout=90)
+    finally:
+        feeder.stop()
+        agent.stop()
+    assert "inputs come every 10.00 ms but sample_time is 8.00 ms; set -p sample_time:=0.01" in agent.output()

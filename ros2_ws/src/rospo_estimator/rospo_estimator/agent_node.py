@@ -44,6 +44,7 @@ class AgentNode(Node):
         self._ready = deque()
         self._inbox: dict[int, dict[int, object]] = {j: {} for j in self.core.neighbors}
         self._received: dict[int, list] = {j: [] for j in self.core.neighbors}   # live: since the last step
+        self._spacing: list[int] = []          # first input intervals, to check sample_time against
         pub_qos, in_qos = qos.publisher_qos(self.mode), qos.input_qos(self.mode)
         self._exchange_pub = self.create_publisher(Exchange, f"/agent_{agent_id}/exchange", pub_qos)
         self._estimate_pub = self.create_publisher(LoadEstimate, f"/agent_{agent_id}/estimate", qos.estimate_qos())
@@ -100,10 +101,30 @@ class AgentNode(Node):
                     inbox[j] = box.pop(k - 1)
                     for old in [s for s in box if s < k - 1]:
                         del box[old]
-            message, estimate = self.core.step(self._ready.popleft(), inbox)
+            sample = self._ready.popleft()
+            self._check_rate(sample.stamp_ns)
+            message, estimate = self.core.step(sample, inbox)
             self._exchange_pub.publish(exchange_to_ros(message))
             if estimate is not None:
                 self._estimate_pub.publish(estimate_to_ros(estimate))
+
+    def _check_rate(self, stamp: int) -> None:
+        """Say once if the inputs do not come every sample_time: lengths would scale wrongly."""
+        spacing = self._spacing
+        if spacing is None:
+            return
+        spacing.append(stamp)
+        if len(spacing) < 101:
+            return
+        gaps = sorted(b - a for a, b in zip(spacing, spacing[1:]) if b > a)
+        self._spacing = None
+        if not gaps:
+            return
+        median = gaps[len(gaps) // 2] * 1e-9
+        expected = self.core.params.sample_time
+        if abs(median - expected) > 0.1 * expected:
+            self.get_logger().error(f"agent {self.agent_id}: inputs come every {1e3 * median:.2f} ms but "
+                                    f"sample_time is {1e3 * expected:.2f} ms; set -p sample_time:={median:.6g}")
 
     def close(self) -> None:
         c = self.core
