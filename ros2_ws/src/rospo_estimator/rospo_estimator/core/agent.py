@@ -1,10 +1,11 @@
 """One robot's estimator: stages 1-11 driven by its own samples and its neighbours' messages.
 
 Timing, the same in the network runner and on the ROS graph: the robot handles its input
-samples in order; when it handles sample k it has the newest message of each neighbour (in
-lockstep, the one that neighbour sent after sample k-1). Relative quantities pair the
-neighbour's velocity with the robot's own velocity of the same stamp, so stages 1-4 and 6
-describe sample k-1 and stage 5 turns them forward by omega*Ts.
+samples in order; when it handles sample k it has its neighbours' messages (in lockstep, the
+ones they sent after sample k-1; live, whatever has arrived). Everything pairs by stamp: edges
+pair a neighbour's velocity with our own of the same stamp (so in lockstep stages 1-4 and 6
+describe sample k-1 and stage 5 turns them forward by omega*Ts), and the consensus pairs a
+neighbour's running sums with our own of the same sample.
 """
 import math
 from collections import deque
@@ -126,120 +127,20 @@ class AgentEstimator:
             return self._sent.repeated(k), None
         stamp = measurement.stamp_ns
         self._last_stamp = stamp
-        p = self.params
-        live = self._live(stamp)
-
-        # Stages 1-4 and 6 on each edge, pairing velocities of the same stamp, in stamp order.
-        # Live, a neighbour may be ahead: its data newer than our own sample waits in the queue.
         self._history.append((stamp, measurement.velocity))
-        for j, queued in self._edge_queue.items():
-            edge = self.edges[j]
-            waiting = []
-            for data_stamp, velocity in queued:
-                last = self._edge_stamp.get(j)
-                if last is not None and data_stamp <= last:
-                    continue
-                if data_stamp > stamp:
-                    waiting.append((data_stamp, velocity))
-                    continue
-                own = self._own_velocity(data_stamp)
-                if own is None:
-                    continue
-                steps = 1 if last is None else round((data_stamp - last) / self.ts_ns)
-                if steps > _BRIDGE_SAMPLES:
-                    edge.gap()
-                    steps = 1
-                edge.step((own[0] - velocity[0], own[1] - velocity[1]), max(1, steps))
-                self._edge_stamp[j] = data_stamp
-            queued[:] = waiting
-        # Stage 6: the mean over edges with a length whose neighbour is still heard from.
-        rates = [e.omega for j, e in self.edges.items()
-                 if not math.isnan(e.length) and stamp - self._edge_stamp.get(j, 0) <= self.timeout_ns]
+
+        rates = self._step_edges(stamp)
         self.omega = sum(rates) / len(rates) if rates else NAN
         omega = 0.0 if math.isnan(self.omega) else self.omega
-
-        # Stage 5: centroid consensus on agreed edge vectors. Each neighbour's message is paired
-        # with our own of the same sample (in lockstep: both of sample k-1).
-        degree = len(self.neighbors)
-        pairs = []
-        for j, latest in live:
-            pair = self._paired(j)
-            if pair is not None:
-                pairs.append((j, *pair))
-        terms = []
-        for j, theirs, own_msg in pairs:
-            their_edge = theirs.edge(self.agent_id)
-            own_edge = own_msg.edge(j)
-            if their_edge is None or own_edge is None:
-                continue
-            weight = metropolis_weight(degree, theirs.degree)
-            terms.append((weight, theirs.centroid,
-                          agreed_edge(own_edge, their_edge, self.edges[j].omega, p.sample_time)))
-        state = self.centroid.step(terms, omega)
-        # The update keeps sum_i z_i = 0 only while both ends of an edge use opposite vectors at
-        # the same step; live, with messages late or reordered, they do not quite, and the error
-        # piles up in the sum, which no robot sees. It is common to all robots and the iteration
-        # is blind to a common offset, so subtracting the network mean of the states (tracked by
-        # the running-sum consensus, which timing cannot upset) removes it exactly.
-        z_i = (state[0] - self._centroid_mean[0], state[1] - self._centroid_mean[1])
-
-        # Stages 7-8: dynamic average consensus of f_i and of z_i x f_i + tau_i.
-        fx, fy = measurement.force
-        torque_term = z_i[0] * fy - z_i[1] * fx + measurement.torque
-        flows = [(metropolis_weight(degree, theirs.degree), theirs.flow, own_msg.flow) for _, theirs, own_msg in pairs]
-        mean = self.consensus.step([fx, fy, torque_term, *self._raw, *state], flows)
-        self._centroid_mean = (mean[-2], mean[-1])
-        n = p.num_agents
+        pairs = [pair for j, _ in self._live(stamp) if (pair := self._paired(j)) is not None]
+        state, z_i = self._step_centroid(pairs, omega)
+        mean = self._step_consensus(measurement, z_i, state, pairs)
+        n = self.params.num_agents
         total_force = (n * mean[0], n * mean[1])          # f~ = n f_mean (n known, as the thesis)
         total_torque = n * mean[2]
-
-        kinematics = bool(self.edges) and all(e.settled for e in self.edges.values())
-        if kinematics and self._kinematics_since is None:
-            self._kinematics_since = stamp
-        if not self.edges:                    # a lone robot: the contact point is the centroid
-            kinematics = False
-
-        # Stage 9: observer of z_C and J, once the kinematic stages settled.
-        if (self.observer is None and self._kinematics_since is not None
-                and stamp - self._kinematics_since >= p.observer_delay * 1e9):
-            self.observer = LoadObserver(p.sample_time, p.observer_ke, p.observer_k, p.observer_friction,
-                                         p.observer_friction_gain, p.initial_inertia, omega, p.observer_scheme)
-            self._observer_since = stamp
-        z_c = NAN2
-        v_c = NAN2
-        inertia = NAN
-        # The rate describes sample k-1 and the forces act from one sample to the next, so the
-        # observer gets the wrench of observer_input_delay samples back, and z_C is turned forward.
-        self._wrench_history.append((total_force, total_torque))
-        if self.observer is not None:
-            held_force, held_torque = self._wrench_history[0]
-            self.observer.step(omega, held_force, held_torque)
-            inertia = self.observer.inertia
-            z_c = rotate(self.observer.com_offset, omega * p.sample_time)
-            # Stage 10: v_C = v_i - omega Q (z_i + z_C).
-            rx, ry = z_i[0] + z_c[0], z_i[1] + z_c[1]
-            vx, vy = measurement.velocity
-            v_c = (vx + omega * ry, vy - omega * rx)
-            # Stage 11: the mass, once z_C has had time to settle.
-            if stamp - self._observer_since >= p.mass_delay * 1e9:
-                self.mass.step(v_c, total_force)
-
-        own_mass = self.mass.mass
-        if self.observer is not None:
-            # Only finite, physical values enter the shared average: one diverging observer must
-            # not put a NaN into the running sums every neighbour checks and would then refuse.
-            usable = inertia > 0.0 and math.isfinite(inertia) and math.isfinite(z_c[0]) and math.isfinite(z_c[1])
-            mass_usable = own_mass > 0.0 and math.isfinite(own_mass)
-            self._raw = [1.0, inertia, z_c[0], z_c[1]] if usable else [0.0, 0.0, 0.0, 0.0]
-            self._raw += [1.0, own_mass] if mass_usable else [0.0, 0.0]
-        mass = own_mass
-        if p.agreement and self.observer is not None:
-            # Averages of the robots' own outputs, each weighted by whether it has one yet.
-            _, _, _, aw, aj, azx, azy, amw, am, _, _ = mean
-            if aw > 0.5 / n:
-                inertia, z_c = aj / aw, (azx / aw, azy / aw)
-            if not math.isnan(own_mass) and amw > 0.5 / n:
-                mass = am / amw
+        kinematics = self._kinematics_settled(stamp)
+        inertia, z_c, v_c = self._step_dynamics(stamp, omega, z_i, measurement.velocity, total_force, total_torque)
+        mass, inertia, z_c = self._agreed(mean, inertia, z_c)
 
         ready = STAGE_MEAN_FORCE
         if self._edge_stamp:
@@ -262,6 +163,118 @@ class AgentEstimator:
         self._sent = message
         self._sent_history.append(message)
         return message, estimate
+
+    def _step_edges(self, stamp: int) -> list[float]:
+        """Stages 1-4 and 6 on each edge, pairing velocities of the same stamp, in stamp order;
+        returns the rates of the edges that have a length and a neighbour still heard from.
+        Live, a neighbour may be ahead: its data newer than our own sample waits in the queue."""
+        for j, queued in self._edge_queue.items():
+            edge = self.edges[j]
+            waiting = []
+            for data_stamp, velocity in queued:
+                last = self._edge_stamp.get(j)
+                if last is not None and data_stamp <= last:
+                    continue
+                if data_stamp > stamp:
+                    waiting.append((data_stamp, velocity))
+                    continue
+                own = self._own_velocity(data_stamp)
+                if own is None:
+                    continue
+                steps = 1 if last is None else round((data_stamp - last) / self.ts_ns)
+                if steps > _BRIDGE_SAMPLES:
+                    edge.gap()
+                    steps = 1
+                edge.step((own[0] - velocity[0], own[1] - velocity[1]), max(1, steps))
+                self._edge_stamp[j] = data_stamp
+            queued[:] = waiting
+        return [e.omega for j, e in self.edges.items()
+                if not math.isnan(e.length) and stamp - self._edge_stamp.get(j, 0) <= self.timeout_ns]
+
+    def _step_centroid(self, pairs, omega: float):
+        """Stage 5 on agreed edge vectors, each neighbour's message paired with our own of the
+        same sample (in lockstep: both of sample k-1). Returns the state and z_i."""
+        degree = len(self.neighbors)
+        terms = []
+        for theirs, own_msg in pairs:
+            their_edge = theirs.edge(self.agent_id)
+            own_edge = own_msg.edge(theirs.agent_id)
+            if their_edge is None or own_edge is None:
+                continue
+            weight = metropolis_weight(degree, theirs.degree)
+            terms.append((weight, theirs.centroid,
+                          agreed_edge(own_edge, their_edge, self.edges[theirs.agent_id].omega,
+                                      self.params.sample_time)))
+        state = self.centroid.step(terms, omega)
+        # The update keeps sum_i z_i = 0 only while both ends of an edge use opposite vectors at
+        # the same step; live, with messages late or reordered, they do not quite, and the error
+        # piles up in the sum, which no robot sees. It is common to all robots and the iteration
+        # is blind to a common offset, so subtracting the network mean of the states (tracked by
+        # the running-sum consensus, which timing cannot upset) removes it exactly.
+        return state, (state[0] - self._centroid_mean[0], state[1] - self._centroid_mean[1])
+
+    def _step_consensus(self, measurement: Measurement, z_i, state, pairs) -> list[float]:
+        """Stages 7-8 (f_i and z_i x f_i + tau_i), the agreement channels and the centroid mean."""
+        fx, fy = measurement.force
+        torque_term = z_i[0] * fy - z_i[1] * fx + measurement.torque
+        degree = len(self.neighbors)
+        flows = [(metropolis_weight(degree, theirs.degree), theirs.flow, own_msg.flow) for theirs, own_msg in pairs]
+        mean = self.consensus.step([fx, fy, torque_term, *self._raw, *state], flows)
+        self._centroid_mean = (mean[-2], mean[-1])
+        return mean
+
+    def _kinematics_settled(self, stamp: int) -> bool:
+        kinematics = bool(self.edges) and all(e.settled for e in self.edges.values())
+        if kinematics and self._kinematics_since is None:
+            self._kinematics_since = stamp
+        return kinematics
+
+    def _step_dynamics(self, stamp: int, omega: float, z_i, velocity, total_force, total_torque):
+        """Stages 9-11; returns (J, z_C, v_C), NaN before the observer starts."""
+        p = self.params
+        if (self.observer is None and self._kinematics_since is not None
+                and stamp - self._kinematics_since >= p.observer_delay * 1e9):
+            self.observer = LoadObserver(p.sample_time, p.observer_ke, p.observer_k, p.observer_friction,
+                                         p.observer_friction_gain, p.initial_inertia, omega, p.observer_scheme)
+            self._observer_since = stamp
+        # The rate describes sample k-1 and the forces act from one sample to the next, so the
+        # observer gets the wrench of observer_input_delay samples back, and z_C is turned forward.
+        self._wrench_history.append((total_force, total_torque))
+        if self.observer is None:
+            return NAN, NAN2, NAN2
+        held_force, held_torque = self._wrench_history[0]
+        self.observer.step(omega, held_force, held_torque)
+        inertia = self.observer.inertia
+        z_c = rotate(self.observer.com_offset, omega * p.sample_time)
+        # Stage 10: v_C = v_i - omega Q (z_i + z_C).
+        rx, ry = z_i[0] + z_c[0], z_i[1] + z_c[1]
+        vx, vy = velocity
+        v_c = (vx + omega * ry, vy - omega * rx)
+        # Stage 11: the mass, once z_C has had time to settle.
+        if stamp - self._observer_since >= p.mass_delay * 1e9:
+            self.mass.step(v_c, total_force)
+        return inertia, z_c, v_c
+
+    def _agreed(self, mean, inertia: float, z_c):
+        """Feed our own m, J, z_C to the agreement average; report the network's (if asked)."""
+        own_mass = self.mass.mass
+        if self.observer is None:
+            return own_mass, inertia, z_c
+        # Only finite, physical values enter the shared average: one diverging observer must
+        # not put a NaN into the running sums every neighbour checks and would then refuse.
+        usable = inertia > 0.0 and math.isfinite(inertia) and math.isfinite(z_c[0]) and math.isfinite(z_c[1])
+        mass_usable = own_mass > 0.0 and math.isfinite(own_mass)
+        self._raw = [1.0, inertia, z_c[0], z_c[1]] if usable else [0.0, 0.0, 0.0, 0.0]
+        self._raw += [1.0, own_mass] if mass_usable else [0.0, 0.0]
+        mass = own_mass
+        if self.params.agreement:
+            n = self.params.num_agents
+            _, _, _, aw, aj, azx, azy, amw, am, _, _ = mean   # weights and weighted sums, averaged
+            if aw > 0.5 / n:
+                inertia, z_c = aj / aw, (azx / aw, azy / aw)
+            if not math.isnan(own_mass) and amw > 0.5 / n:
+                mass = am / amw
+        return mass, inertia, z_c
 
     def _message(self, k: int, stamp: int, velocity) -> ExchangeMessage:
         edge_z = []
