@@ -14,7 +14,8 @@ class Process:
         self.log = tempfile.NamedTemporaryFile(prefix=f"rospo-{name}-", suffix=".log", delete=False)
         full_env = dict(os.environ)
         full_env.update(env or {})
-        full_env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+        if "ROS_AUTOMATIC_DISCOVERY_RANGE" not in (env or {}):   # a test that sets it means it
+            full_env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
         self.proc = subprocess.Popen(args, stdout=self.log, stderr=subprocess.STDOUT, env=full_env,
                                      start_new_session=True)
 

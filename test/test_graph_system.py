@@ -166,3 +166,15 @@ def test_record_all_topics_and_plots(tmp_path):
     assert counts["/agent_3/exchange"] == 301 and counts["/rospo/joint_states"] == 301
     assert {p.name for p in (tmp_path / "run").glob("*.png")} == {
         "mass.png", "inertia.png", "z_c.png", "z_i.png", "omega.png", "v_c.png"}
+
+
+def test_lockstep_that_cannot_progress_fails_in_one_line(tmp_path):
+    """An agent that never comes (declared external, started nowhere) stops start-up; the
+    graph cannot run without it."""
+    exp = experiment("rospo_ideal", 2.0)
+    bag, platform, graph = files(exp)
+    run = rospo("play", bag, "--platform", platform, "--graph", graph, "--out", tmp_path / "run", "--lockstep",
+                "--external-agents", "4", "--startup-timeout", "5")
+    assert run.returncode != 0
+    lines = run.stderr.strip().splitlines()
+    assert lines[-1].startswith("rospo: graph did not come up in 5 s") and "/agent_4/" in lines[-1], run.stderr

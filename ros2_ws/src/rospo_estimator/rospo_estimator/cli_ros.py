@@ -32,8 +32,10 @@ def live_figures(stats, agents, stamps) -> dict:
 
 
 def play(bag, platform_path, graph_path, out, lockstep: bool, rate: float, args, progress=True,
-         kill=None, record_all=False) -> dict:
-    """Bridge + one agent process per robot + this process as player and recorder."""
+         kill=None, record_all=False, external=()) -> dict:
+    """Bridge + one agent process per robot + this process as player and recorder. Agents in
+    `external` are not started here: they run elsewhere (their robot, another host) and are
+    waited for on the graph like the others."""
     from rospo_bringup.launcher import Launched, node_specs
 
     from . import bags, player as player_mod
@@ -55,6 +57,10 @@ def play(bag, platform_path, graph_path, out, lockstep: bool, rate: float, args,
                        Path(args.params).resolve() if getattr(args, "params", None) else None)
     for spec in specs[1:]:
         spec.parameters.update(parse_overrides(getattr(args, "param", None)))
+    unknown = sorted(set(external) - set(graph.agents))
+    if unknown:
+        _fail(f"--external-agents names agent(s) {unknown} that are not in {graph_path}")
+    specs = [s for s in specs if s.name not in {f"agent_{a}" for a in external}]
     out.mkdir(parents=True, exist_ok=True)
     launched = Launched(specs, out / "logs")
     player_mod.init()
@@ -68,12 +74,15 @@ def play(bag, platform_path, graph_path, out, lockstep: bool, rate: float, args,
             expected[f"/agent_{a}/force"] = 1
             expected[f"/agent_{a}/contact_twist"] = 1
             expected[f"/agent_{a}/exchange"] = graph.degree(a)
-        node.wait_for_graph(expected, timeout=60.0, dead=launched.dead)
-        if kill:
-            agent, at = kill
-            threading.Timer(at, launched.kill, args=(f"agent_{agent}",)).start()
-        cpu0, t0 = launched.cpu_seconds(), time.monotonic()
-        stats = node.play(progress=progress, dead=None if kill else launched.dead)
+        try:
+            node.wait_for_graph(expected, timeout=getattr(args, "startup_timeout", 60.0), dead=launched.dead)
+            if kill:
+                agent, at = kill
+                threading.Timer(at, launched.kill, args=(f"agent_{agent}",)).start()
+            cpu0, t0 = launched.cpu_seconds(), time.monotonic()
+            stats = node.play(progress=progress, dead=None if kill else launched.dead)
+        except RuntimeError as exc:           # the graph did not come up, or a node died
+            _fail(f"{exc} (node logs in {out / 'logs'})")
         cpu1, elapsed = launched.cpu_seconds(), time.monotonic() - t0
         estimates, recorded = node.estimates, node.recorded
     finally:
@@ -126,8 +135,12 @@ def _parse_kill(text):
 
 
 def cmd_play(args) -> None:
+    try:
+        external = [int(a) for a in args.external_agents.split(",")] if args.external_agents else []
+    except ValueError:
+        _fail(f"--external-agents takes agent ids like 3,4, got {args.external_agents!r}")
     play(args.bag, args.platform, args.graph, args.out, args.lockstep, args.rate, args,
-         kill=_parse_kill(args.kill), record_all=args.record_all)
+         kill=_parse_kill(args.kill), record_all=args.record_all, external=external)
 
 
 def _repo_root() -> Path:
@@ -244,6 +257,9 @@ def add_commands(sub, common, params) -> None:
     p.add_argument("--rate", type=float, default=1.0, help="real time times this (without --lockstep)")
     p.add_argument("--record-all", action="store_true", help="also record every topic into all_topics/")
     p.add_argument("--kill", metavar="AGENT@SECONDS", help="kill one agent process during the run (failure test)")
+    p.add_argument("--startup-timeout", type=float, default=60.0, help="how long to wait for the graph, s")
+    p.add_argument("--external-agents", metavar="IDS",
+                   help="agents not to start here (they run on their robots), e.g. 3,4")
     p.set_defaults(func=cmd_play)
     p = sub.add_parser("demo", help="play the bundled ROSPO experiment through the ROS graph and evaluate it")
     params(p)

@@ -18,6 +18,8 @@ from rospo_msgs.msg import LoadEstimate
 from . import qos
 from .ros_convert import estimate_from_ros, to_ns
 
+GIVE_UP_S = 20.0   # lockstep: no agent progressed for this long, something is broken
+
 
 def message_class(msgtype: str):
     package, _, name = msgtype.split("/")
@@ -66,6 +68,7 @@ class Player(Node):
         self.handled = {a: 0 for a in self.agents}
         self.recorded = []                                # (topic, msgtype, stamp ns, bytes) with record_all
         self.stats = PlayStats()
+        self._progress_at = time.monotonic()         # last time any agent handled a sample
         with Reader(bag) as reader:
             self.topics = {c.topic: c.msgtype for c in reader.connections}
             self.total = sum(c.msgcount for c in reader.connections if c.topic == grid_topic)
@@ -127,7 +130,7 @@ class Player(Node):
     def play(self, progress: bool = True, stall_timeout: float = 5.0, dead=None) -> PlayStats:
         bar = Progress(self.total) if progress else None
         st = self.stats
-        start = time.monotonic()
+        start = self._progress_at = time.monotonic()
         bag_t0 = None
         with Reader(self.bag) as reader:
             for conn, bag_time, raw in reader.messages():
@@ -154,15 +157,25 @@ class Player(Node):
         return st
 
     def _wait_until(self, condition, stall_timeout: float, dead, count_stall: bool = True) -> None:
-        last_progress, last_value = time.monotonic(), sum(self.handled.values())
+        """Spin until condition(). After stall_timeout without progress go on (a rejected last
+        sample never gets an estimate); in lockstep, after GIVE_UP_S without any agent handling
+        anything, across waits, fail."""
+        last_value = sum(self.handled.values())
+        waited_from = time.monotonic()
         while not condition():
             self.executor_.spin_once(timeout_sec=0.01)
             value = sum(self.handled.values())
+            now = time.monotonic()
             if value != last_value:
-                last_progress, last_value = time.monotonic(), value
-            elif time.monotonic() - last_progress > stall_timeout:
-                if dead is not None and dead():
-                    raise RuntimeError(f"node process(es) died: {dead()}")
+                last_value, waited_from, self._progress_at = value, now, now
+                continue
+            if dead is not None and dead():
+                raise RuntimeError(f"node process(es) died: {dead()}")
+            if count_stall and self.mode == "lockstep" and now - self._progress_at > GIVE_UP_S:
+                lagging = sorted(a for a, h in self.handled.items() if h < self.stats.samples_sent - self.window)
+                raise RuntimeError(f"lockstep stalled at sample {self.stats.samples_sent}: agent(s) {lagging} "
+                                   f"handled nothing for {GIVE_UP_S:.0f} s")
+            if now - waited_from > stall_timeout:
                 if count_stall:
                     self.stats.stalls += 1
                 return

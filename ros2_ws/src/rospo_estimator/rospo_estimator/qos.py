@@ -1,7 +1,9 @@
 """QoS per topic and mode, and why.
 
 lockstep: every topic RELIABLE with a deep queue: the run must be deterministic, so nothing may
-  be dropped, and the player paces the graph so queues never fill.
+  be dropped, and the player paces the graph so queues never fill. TRANSIENT_LOCAL too: a
+  reader that matches late (endpoint discovery between hosts can lag the graph view) still
+  gets every sample the writer has already sent.
 live: inputs and exchange are sensor-like: BEST_EFFORT, shallow. A late sample is worth less
   than the next one, the consensus in running-sum form survives lost exchange messages, and a
   reliable link would let one slow reader stall its writer. Publishers stay RELIABLE, which
@@ -15,8 +17,10 @@ LOCKSTEP_DEPTH = 2000
 
 
 def publisher_qos(mode: str) -> QoSProfile:
-    depth = LOCKSTEP_DEPTH if mode == "lockstep" else 50
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth, reliability=ReliabilityPolicy.RELIABLE,
+    if mode == "lockstep":
+        return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=LOCKSTEP_DEPTH,
+                          reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=50, reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.VOLATILE)
 
 
