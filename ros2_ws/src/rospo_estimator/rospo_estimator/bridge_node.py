@@ -16,7 +16,7 @@ from . import bags, qos
 from .bridge_core import BridgeCore
 from .files import ConfigError, load_platform
 from .node_util import required, run
-from .ros_convert import to_ns, to_time
+from .ros_convert import stamp_header, to_ns
 
 
 class BridgeNode(Node):
@@ -77,13 +77,12 @@ class BridgeNode(Node):
 
     def _flush(self) -> None:
         for stamp, rows in self.core.resolve():
-            t = to_time(stamp)
             for i, (velocity, force) in enumerate(rows):
                 twist = TwistStamped()
-                twist.header.stamp, twist.header.frame_id = t, "world"
+                stamp_header(twist.header, stamp)
                 twist.twist.linear.x, twist.twist.linear.y = velocity
                 wrench = WrenchStamped()
-                wrench.header.stamp, wrench.header.frame_id = t, "world"
+                stamp_header(wrench.header, stamp)
                 wrench.wrench.force.x, wrench.wrench.force.y = force
                 self._force_pubs[i].publish(wrench)
                 self._twist_pubs[i].publish(twist)

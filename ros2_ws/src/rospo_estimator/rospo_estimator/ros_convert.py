@@ -18,6 +18,13 @@ def to_time(ns: int) -> Time:
     return Time(sec=ns // NS, nanosec=ns % NS)
 
 
+def stamp_header(header, ns: int, frame: str = "world"):
+    """Set a std_msgs/Header in place: the stamp of the sample, the world frame."""
+    header.stamp = to_time(ns)
+    header.frame_id = frame
+    return header
+
+
 def measurement(twist: TwistStamped, wrench: WrenchStamped) -> Measurement:
     return Measurement(to_ns(twist.header.stamp), (twist.twist.linear.x, twist.twist.linear.y),
                        (wrench.wrench.force.x, wrench.wrench.force.y), wrench.wrench.torque.z)
@@ -25,8 +32,7 @@ def measurement(twist: TwistStamped, wrench: WrenchStamped) -> Measurement:
 
 def exchange_to_ros(m: ExchangeMessage) -> Exchange:
     msg = Exchange()
-    msg.header.stamp = to_time(m.stamp_ns)
-    msg.header.frame_id = "world"
+    stamp_header(msg.header, m.stamp_ns)
     msg.agent_id = m.agent_id
     msg.sample = m.sample
     msg.degree = m.degree
@@ -49,8 +55,7 @@ def exchange_from_ros(msg: Exchange) -> ExchangeMessage:
 
 def estimate_to_ros(e: Estimate) -> LoadEstimate:
     msg = LoadEstimate()
-    msg.header.stamp = to_time(e.stamp_ns)
-    msg.header.frame_id = "world"
+    stamp_header(msg.header, e.stamp_ns)
     msg.agent_id = e.agent_id
     msg.mass = e.mass
     msg.inertia = e.inertia
