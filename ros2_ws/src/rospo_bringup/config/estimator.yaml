@@ -18,6 +18,7 @@
     initial_inertia: 1.0
     observer_scheme: "midpoint"
     observer_input_delay: 2
+    inertia_filter_time: 5.0
     observer_delay: 2.0
     mass_window: 3.0
     mass_friction: "viscous_coulomb"

@@ -70,6 +70,7 @@ class AgentEstimator:
         self._sent: ExchangeMessage | None = None
         self._kinematics_since: int | None = None
         self._observer_since: int | None = None
+        self._inertia_lp: float | None = None
 
     # -- inputs ---------------------------------------------------------------------------------
     def _accept_messages(self, inbox: Mapping[int, "ExchangeMessage | Sequence[ExchangeMessage]"]) -> None:
@@ -244,7 +245,7 @@ class AgentEstimator:
             return NAN, NAN2, NAN2
         held_force, held_torque = self._wrench_history[0]
         self.observer.step(omega, held_force, held_torque)
-        inertia = self.observer.inertia
+        inertia = self._filtered_inertia(self.observer.inertia)
         z_c = rotate(self.observer.com_offset, omega * p.sample_time)
         # Stage 10: v_C = v_i - omega Q (z_i + z_C).
         rx, ry = z_i[0] + z_c[0], z_i[1] + z_c[1]
@@ -254,6 +255,16 @@ class AgentEstimator:
         if stamp - self._observer_since >= p.mass_delay * 1e9:
             self.mass.step(v_c, total_force)
         return inertia, z_c, v_c
+
+    def _filtered_inertia(self, raw: float) -> float:
+        tau = self.params.inertia_filter_time
+        if tau <= 0.0 or not (raw > 0.0 and math.isfinite(raw)):
+            return raw
+        if self._inertia_lp is None:
+            self._inertia_lp = raw
+        else:
+            self._inertia_lp += min(1.0, self.params.sample_time / tau) * (raw - self._inertia_lp)
+        return self._inertia_lp
 
     def _agreed(self, mean, inertia: float, z_c):
         """Feed our own m, J, z_C to the agreement average; report the network's (if asked)."""

@@ -43,6 +43,9 @@ class EstimatorParams:
     observer_scheme: str = "midpoint"
     # Stage 9: samples between the consensus force/torque and the rate they are paired with.
     observer_input_delay: int = 2
+    # Stage 9: time constant of a low-pass on the reported J (0 = none). J is constant, so once
+    # the observer has converged the filter only takes out its noise-driven wander.
+    inertia_filter_time: float = 5.0
     # Stage 9 starts this long after the robot's own kinematic stages settled, s.
     observer_delay: float = 2.0
     # Stage 11: integration window of the mass regression, s, and its friction model.
