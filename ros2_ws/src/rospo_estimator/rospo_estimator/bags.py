@@ -1,5 +1,4 @@
 """Experiment bags (interfaces.md section 1) and estimate bags, read and written with rosbags (MCAP)."""
-import math
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -122,5 +121,3 @@ def estimate_message(estimate):
                stages_ready=estimate.stages_ready, rejected_samples=estimate.rejected_samples,
                rejected_messages=estimate.rejected_messages)
 
-
-NAN = math.nan

@@ -3,11 +3,12 @@ import argparse
 import sys
 import time
 from pathlib import Path
+from typing import NoReturn
 
 import numpy as np
 
 
-def _fail(message: str) -> "None":
+def _fail(message: str) -> NoReturn:
     print(f"rospo: {message}", file=sys.stderr)
     raise SystemExit(2)
 

@@ -26,14 +26,13 @@ class Reference:
 def estimate_arrays(estimates: list[Estimate | None]) -> dict[str, np.ndarray]:
     """Columns of one agent's estimates (rows of NaN where a sample produced none)."""
     nan2 = (math.nan, math.nan)
-    rows = [e for e in estimates]
     return {
-        "mass": np.array([e.mass if e else math.nan for e in rows]),
-        "inertia": np.array([e.inertia if e else math.nan for e in rows]),
-        "z_c": np.array([e.z_c if e else nan2 for e in rows]),
-        "z_i": np.array([e.z_i if e else nan2 for e in rows]),
-        "omega": np.array([e.omega if e else math.nan for e in rows]),
-        "v_c": np.array([e.v_c if e else nan2 for e in rows]),
+        "mass": np.array([e.mass if e else math.nan for e in estimates]),
+        "inertia": np.array([e.inertia if e else math.nan for e in estimates]),
+        "z_c": np.array([e.z_c if e else nan2 for e in estimates]),
+        "z_i": np.array([e.z_i if e else nan2 for e in estimates]),
+        "omega": np.array([e.omega if e else math.nan for e in estimates]),
+        "v_c": np.array([e.v_c if e else nan2 for e in estimates]),
     }
 
 

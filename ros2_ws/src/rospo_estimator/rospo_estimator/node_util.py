@@ -1,6 +1,5 @@
 """What every rospo node shares: parameter declaration from dataclasses, the spin loop, shutdown."""
 import dataclasses
-import math
 import signal
 
 import rclpy
@@ -16,10 +15,7 @@ def declare_estimator_params(node, skip=("num_agents", "sample_time")) -> dict:
     for f in dataclasses.fields(EstimatorParams):
         if f.name in skip:
             continue
-        default = f.default
-        if isinstance(default, float) and math.isinf(default):
-            default = float("inf")
-        values[f.name] = node.declare_parameter(f.name, default).value
+        values[f.name] = node.declare_parameter(f.name, f.default).value
     return values
 
 

@@ -16,7 +16,7 @@ from rosbags.rosbag2 import Reader
 from rospo_msgs.msg import LoadEstimate
 
 from . import qos
-from .ros_convert import estimate_from_ros, to_ns
+from .ros_convert import estimate_from_ros
 
 GIVE_UP_S = 20.0   # lockstep: no agent progressed for this long, something is broken
 
@@ -199,5 +199,3 @@ def init() -> None:
 def shutdown() -> None:
     rclpy.try_shutdown()
 
-
-__all__ = ["Player", "PlayStats", "init", "shutdown", "to_ns"]
