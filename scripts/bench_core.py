@@ -1,5 +1,6 @@
-"""Benchmark of the estimator core (no ROS): accuracy per robot and scenario, step time, and what
-one robot costs and sends per step as the team grows at a fixed degree. Prints figures only."""
+"""Benchmark of the estimator core (no ROS): accuracy per robot on the bundled ROSPO scenarios
+beside the centralized oracle, step time, and what one robot costs and sends per step as the team
+grows at a fixed degree. Prints figures only. The randomized family: bench_family."""
 import argparse
 import gc
 import math
@@ -14,26 +15,20 @@ from rospo_estimator.core.graph import Graph
 from rospo_estimator.core.network import NetworkRunner
 from rospo_estimator.core.params import EstimatorParams
 from rospo_estimator.evaluation import agent_metrics, estimate_arrays, spread
+from rospo_estimator.oracle import oracle_errors
 from rospo_estimator.sim.inputs import agent_samples
 from rospo_estimator.sim.platform import PlatformSimulator
 from rospo_estimator.sim.reference import truth_reference
 from rospo_estimator.sim.scenario import SCENARIOS, ring_scenario
 
-# The thesis' method as far as it is a choice of parameters: raw directions, first-order
-# consensus, no rotation of the centroid, backward Euler, no friction terms, no agreement.
-THESIS = dict(direction_gain=1.0, consensus_order=1, rotate_centroid=False, observer_scheme="backward_euler",
-              observer_friction="none", mass_friction="none", observer_input_delay=0, agreement=False,
-              observer_k=20.0)
-
-
-def accuracy(scenario_name: str, method: str, traj) -> list[str]:
+def accuracy(scenario_name: str, traj) -> list[str]:
     sc = traj.scenario
     graph = Graph.build(range(1, sc.num_turrets + 1), sc.edges)
-    extra = THESIS if method == "thesis" else {}
-    net = NetworkRunner(graph, EstimatorParams(num_agents=sc.num_turrets, sample_time=1 / sc.rate_hz, **extra))
+    net = NetworkRunner(graph, EstimatorParams(num_agents=sc.num_turrets, sample_time=1 / sc.rate_hz))
     results = net.run(agent_samples(traj))
     columns = {a: estimate_arrays([r[a] for r in results]) for a in graph.agents}
     ref = truth_reference(traj)
+    oracle = oracle_errors(traj)
     rows = []
     for a in graph.agents:
         m = agent_metrics(columns[a], ref, a)
@@ -46,11 +41,12 @@ def accuracy(scenario_name: str, method: str, traj) -> list[str]:
             v = m[q]["converged_at_s"]
             return f"{v:5.1f}" if v is not None else "  -  "
 
-        rows.append(f"{scenario_name:12s} {method:7s} {a:>3} {f('mass', 'final_error', 100)}% "
+        rows.append(f"{scenario_name:14s} {a:>3} {f('mass', 'final_error', 100)}% "
                     f"{f('inertia', 'final_error', 100)}% {f('z_c', 'final_error', 100)}cm "
                     f"{f('z_i', 'rms_error_last_third', 100)}cm {f('omega', 'rms_error_last_third', 1, 8, 4)} "
                     f"{f('v_c', 'rms_error_last_third', 100)}cm/s   {conv('mass')} {conv('inertia')} {conv('z_c')}")
-    rows.append(f"{'':12s} {'':7s} spread of final values: mass {spread(columns, 'mass'):.4f} kg, "
+    rows.append(f"{'':14s} oracle (centralized batch fit): mass {100 * oracle['mass']:.2f} %, J {100 * oracle['inertia']:.2f} %, "
+                f"z_C {100 * oracle['z_c']:.2f} cm; spread of final values: mass {spread(columns, 'mass'):.4f} kg, "
                 f"J {spread(columns, 'inertia'):.4f} kg m², z_C {100 * spread(columns, 'z_c'):.3f} cm")
     return rows
 
@@ -107,13 +103,12 @@ def main() -> None:
     if not args.skip_accuracy:
         print("Accuracy, 90 s runs, last third (final error for m, J, z_C; RMS for z_i, omega, v_C; "
               "converged = inside 5 %, 5 %, 2 cm to the end)")
-        print(f"{'scenario':12s} {'method':7s} {'ag':>3} {'m err':>8} {'J err':>8} {'z_C':>9} {'z_i':>9} "
+        print(f"{'scenario':14s} {'ag':>3} {'m err':>8} {'J err':>8} {'z_C':>9} {'z_i':>9} "
               f"{'ω rms':>8} {'v_C rms':>11}   conv m, J, z_C [s]")
         for name in ("rospo_ideal", "rospo_noisy", "rospo_payload"):
             traj = PlatformSimulator(SCENARIOS[name]).run()
-            for method in ("rospo", "thesis"):
-                for row in accuracy(name, method, traj):
-                    print(row)
+            for row in accuracy(name, traj):
+                print(row)
         print()
     print(f"Cost of one robot per step at fixed degree 2 (ring), {args.cost_seconds:g} s simulated at 100 Hz")
     print(f"{'n':>4} {'median µs':>10} {'p90 µs':>8} {'p99 µs':>8} {'bytes sent':>11} {'bytes recv':>11} {'memory KiB':>11}")

@@ -65,8 +65,8 @@ def test_bad_agent_parameters_are_refused_with_one_line():
     for params, words in ((("agent_id:=2", "neighbors:=[2,3]", "num_agents:=4"), "itself"),
                           (("neighbors:=[1,3]", "num_agents:=4"), "agent_id"),
                           (("agent_id:=2", "neighbors:=[1,3]", "num_agents:=4", "mode:=fast"), "mode"),
-                          (("agent_id:=2", "neighbors:=[1,3]", "num_agents:=4", "observer_friction:=lots"),
-                           "observer_friction")):
+                          (("agent_id:=2", "neighbors:=[1,3]", "num_agents:=4", "rotation_friction:=lots"),
+                           "rotation_friction")):
         proc = Process(agent_command(*params), "bad-agent")
         try:
             code = proc.wait(timeout=30)

@@ -1,6 +1,7 @@
 """The ROS graph across real processes over DDS on loopback: bridge, agents, player and recorder."""
 import dataclasses
 import json
+import shutil
 
 import numpy as np
 import pytest
@@ -73,7 +74,7 @@ def _without_topic(exp, topic, dest):
 
 
 @pytest.mark.parametrize("case", ["missing-topic", "disconnected-graph", "turret-not-in-bag", "agents-mismatch",
-                                  "no-bag", "bad-yaml"])
+                                  "no-bag", "bad-yaml", "foreign-truth"])
 def test_play_refuses_bad_inputs_with_one_line(case, tmp_path):
     exp = experiment("rospo_ideal", 2.0)
     bag, platform, graph = files(exp)
@@ -97,6 +98,11 @@ def test_play_refuses_bad_inputs_with_one_line(case, tmp_path):
     elif case == "no-bag":
         bag = tmp_path / "nothing"
         words = "no such bag"
+    elif case == "foreign-truth":          # a truth.npz of another tool beside the bag
+        shutil.copytree(bag, tmp_path / "exp" / "bag")
+        bag = tmp_path / "exp" / "bag"
+        np.savez(tmp_path / "exp" / "truth.npz", time=np.arange(3.0), pose=np.zeros((3, 7)))
+        words = "not a rospo truth file"
     else:
         graph = tmp_path / "graph.yaml"
         graph.write_text("graph: [1, 2\n")

@@ -11,17 +11,20 @@
     rotate_centroid: true
     consensus_order: 3
     agreement: true
-    observer_ke: 1.0
-    observer_k: 10.0
-    observer_friction: "viscous_coulomb"
-    observer_friction_gain: 5.0
-    initial_inertia: 1.0
-    observer_scheme: "midpoint"
-    observer_input_delay: 2
-    inertia_filter_time: 5.0
-    observer_delay: 2.0
+    rotation_friction: "auto"
+    mass_friction: "auto"
+    rotation_window: 1.5
     mass_window: 3.0
-    mass_friction: "viscous_coulomb"
+    rotation_memory: 60.0
     mass_memory: 60.0
-    mass_delay: 10.0
+    fit_row_period: 0.02
+    fit_solve_period: 0.1
+    friction_f_critical: 10.0
+    fit_input_delay: 2
+    fit_delay: 2.0
+    publish_relative_std: 0.1
+    publish_com_std: 0.05
+    converged_relative_std: 0.015
+    converged_com_std: 0.006
+    min_excitation: 0.001
     neighbor_timeout: 0.5

@@ -2,6 +2,7 @@
 from collections.abc import Iterator
 from pathlib import Path
 
+import numpy as np
 from rosbags.rosbag2 import Reader, Writer
 from rosbags.rosbag2.writer import CompressionFormat, CompressionMode, StoragePlugin
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
@@ -103,7 +104,10 @@ def estimate_from_msg(m):
     return Estimate(agent_id=m.agent_id, sample=m.sample, stamp_ns=stamp_ns(m.header), mass=m.mass,
                     inertia=m.inertia, z_i=(m.z_i.x, m.z_i.y), z_c=(m.z_c.x, m.z_c.y), omega=m.omega,
                     v_c=(m.v_c.x, m.v_c.y), stages_ready=m.stages_ready, rejected_samples=m.rejected_samples,
-                    rejected_messages=m.rejected_messages)
+                    rejected_messages=m.rejected_messages, mass_std=m.mass_std, inertia_std=m.inertia_std,
+                    z_c_std=m.z_c_std, converged=m.converged, identified=m.identified,
+                    friction=(float(m.friction[0]), float(m.friction[1])),
+                    rotational_friction=(float(m.rotational_friction[0]), float(m.rotational_friction[1])))
 
 
 def estimate_message(estimate):
@@ -119,5 +123,9 @@ def estimate_message(estimate):
                inertia=float(estimate.inertia), z_i=vec(estimate.z_i), z_c=vec(estimate.z_c),
                omega=float(estimate.omega), v_c=vec(estimate.v_c), sample=estimate.sample,
                stages_ready=estimate.stages_ready, rejected_samples=estimate.rejected_samples,
-               rejected_messages=estimate.rejected_messages)
+               rejected_messages=estimate.rejected_messages, mass_std=float(estimate.mass_std),
+               inertia_std=float(estimate.inertia_std), z_c_std=float(estimate.z_c_std),
+               converged=estimate.converged, identified=estimate.identified,
+               friction=np.array(estimate.friction, dtype=np.float64),
+               rotational_friction=np.array(estimate.rotational_friction, dtype=np.float64))
 

@@ -34,11 +34,29 @@ def load_setup(bag, platform_path, graph_path):
     return platform, graph
 
 
+def truth_path(bag, truth=None) -> Path | None:
+    """The truth file a run will be scored against, checked before the run starts."""
+    from .report import TruthError, check_truth_file
+    path = Path(truth) if truth else Path(bag).parent / "truth.npz"
+    if not path.exists():
+        if truth:
+            _fail(f"{path}: no such truth file")
+        return None
+    try:
+        check_truth_file(path)
+    except TruthError as exc:
+        _fail(f"{exc} (move it away, or pass --truth with a simulator truth.npz)")
+    return path
+
+
 def reference_for(bag, exp, platform, agents, truth=None):
     from .report import mocap_reference, truth_file_reference
-    truth = Path(truth) if truth else Path(bag).parent / "truth.npz"
-    if truth.exists():
-        return truth_file_reference(truth, exp.stamps_ns, agents), f"simulator truth {truth}"
+    truth = truth_path(bag, truth)
+    if truth is not None:
+        try:
+            return truth_file_reference(truth, exp.stamps_ns, agents), f"simulator truth {truth}"
+        except ValueError as exc:
+            _fail(str(exc))
     return (mocap_reference(exp, platform.reference_mass, platform.reference_inertia, agents),
             "motion-capture poses and platform file (thesis 3.4)")
 
@@ -57,10 +75,15 @@ def estimator_params(args, num_agents: int, sample_time: float):
 def cmd_simulate(args) -> None:
     from .experiment import write_experiment
     from .sim.platform import PlatformSimulator
+    from .sim.generator import scenario
     from .sim.scenario import SCENARIOS
-    if args.scenario not in SCENARIOS:
-        _fail(f"unknown scenario {args.scenario!r}; known: {', '.join(SCENARIOS)}")
-    sc = SCENARIOS[args.scenario]
+    if args.scenario in SCENARIOS:
+        sc = SCENARIOS[args.scenario]
+    elif args.scenario.startswith("gen_") and args.scenario[4:].isdigit():
+        sc = scenario(int(args.scenario[4:]), noise=args.noise, friction=args.friction)
+    else:
+        _fail(f"unknown scenario {args.scenario!r}; known: {', '.join(SCENARIOS)}, or gen_SEED "
+              f"(a member of the randomized family)")
     if args.duration:
         sc = sc.with_(duration=args.duration)
     if args.seed is not None:
@@ -80,6 +103,7 @@ def cmd_offline(args) -> None:
     from .experiment import read_experiment
     from .report import evaluate, summary_table, write_estimates
     platform, graph = load_setup(args.bag, args.platform, args.graph)
+    truth_path(args.bag, args.truth)
     exp = read_experiment(args.bag, platform, graph)
     params = estimator_params(args, len(graph.agents), _sample_time(exp.stamps_ns))
     net = NetworkRunner(graph, params)
@@ -137,7 +161,11 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="rospo", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
     p = sub.add_parser("simulate", help="write a simulated experiment: bag, platform, graph, truth")
-    p.add_argument("--scenario", default="rospo_noisy")
+    p.add_argument("--scenario", default="rospo_noisy",
+                   help="rospo_ideal, rospo_noisy, rospo_payload, or gen_SEED: member SEED of the randomized family")
+    p.add_argument("--noise", choices=("none", "lab", "heavy"), help="with gen_SEED: force the noise class")
+    p.add_argument("--friction", choices=("none", "viscous", "viscous_coulomb", "stribeck", "hard_coulomb"),
+                   help="with gen_SEED: force the friction law")
     p.add_argument("--duration", type=float)
     p.add_argument("--seed", type=int)
     p.add_argument("--out", required=True)

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .cli import _fail, _sample_time, estimator_params, load_setup, reference_for
+from .cli import _fail, _sample_time, estimator_params, load_setup, reference_for, truth_path
 
 ROOT = Path(__file__).resolve()
 BUNDLED = "rospo_noisy"
@@ -44,6 +44,7 @@ def play(bag, platform_path, graph_path, out, lockstep: bool, rate: float, args,
     from .report import align, evaluate, summary_table, write_estimates
 
     platform, graph = load_setup(bag, platform_path, graph_path)
+    truth_path(bag, getattr(args, "truth", None))           # a wrong truth file fails now, not after the run
     if not rate > 0:
         _fail(f"--rate must be positive, got {rate}")
     out = Path(out)

@@ -13,6 +13,30 @@ from .experiment import Experiment
 QUANTITIES = ("mass", "inertia", "z_c", "z_i", "omega", "v_c")
 
 
+TRUTH_KEYS = ("stamps_ns", "v_c", "omega", "z_i", "z_c", "mass", "inertia")
+
+
+class TruthError(ValueError):
+    """A truth file that rospo cannot score against."""
+
+
+def check_truth_file(path) -> None:
+    """One-line errors for a truth.npz of another format, before any run starts."""
+    try:
+        with np.load(path) as truth:
+            missing = [k for k in TRUTH_KEYS if k not in truth.files]
+            if missing:
+                raise TruthError(f"{path}: not a rospo truth file (lacks {', '.join(missing)})")
+            n = len(truth["stamps_ns"])
+            if truth["z_i"].ndim != 3 or truth["z_i"].shape[0] != n or truth["z_c"].shape != (n, 2):
+                raise TruthError(f"{path}: not a rospo truth file (z_i must be (N, n, 2) and z_c (N, 2), "
+                                 f"N = {n} stamps)")
+    except TruthError:
+        raise
+    except Exception as exc:                 # not an npz at all, truncated, pickled objects ...
+        raise TruthError(f"{path}: not a readable truth file ({type(exc).__name__}: {exc})") from None
+
+
 def truth_file_reference(path, stamps_ns: np.ndarray, agents) -> Reference:
     """The simulator's truth.npz, sampled at the experiment's stamps."""
     truth = np.load(path)

@@ -67,6 +67,13 @@ def estimate_to_ros(e: Estimate) -> LoadEstimate:
     msg.stages_ready = e.stages_ready
     msg.rejected_samples = e.rejected_samples
     msg.rejected_messages = e.rejected_messages
+    msg.mass_std = e.mass_std
+    msg.inertia_std = e.inertia_std
+    msg.z_c_std = e.z_c_std
+    msg.converged = e.converged
+    msg.identified = e.identified
+    msg.friction = list(e.friction)
+    msg.rotational_friction = list(e.rotational_friction)
     return msg
 
 

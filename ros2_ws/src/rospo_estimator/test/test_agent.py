@@ -19,7 +19,7 @@ def numbers(estimate):
     d = dataclasses.asdict(estimate)
     for key in ("sample", "rejected_samples", "rejected_messages"):
         d.pop(key)
-    return d
+    return repr(d)          # NaN-aware: every float to the last digit, nan as 'nan'
 
 
 @pytest.mark.parametrize("bad", [
@@ -30,18 +30,19 @@ def numbers(estimate):
     lambda m: m,                                                                           # repeated
 ], ids=["nan-velocity", "inf-force", "inf-torque", "stale", "repeated"])
 def test_bad_sample_is_rejected_counted_and_changes_nothing(bad):
-    samples = agent_samples(simulated("rospo_noisy"))[:2500]
+    samples = agent_samples(simulated("rospo_noisy"))[:5000]
     clean, dirty = NetworkRunner(GRAPH, PARAMS), NetworkRunner(GRAPH, PARAMS)
     for k, sample in enumerate(samples):
         clean_out = clean.step(sample)
         dirty_out = dirty.step(sample)
-        if k == 2000:
+        if k == 4500:
             # Robot 2 gets one bad sample after sample k: it must act as if it never came.
             message, estimate = dirty.agents[2].step(bad(sample[2]), {})
             assert estimate is None
             assert message.stamp_ns == sample[2].stamp_ns       # it repeats its last data
     for a in GRAPH.agents:
         assert numbers(dirty_out[a]) == numbers(clean_out[a])
+        assert not math.isnan(clean_out[a].inertia) and not math.isnan(clean_out[a].mass)   # every stage ran
     assert dirty_out[2].rejected_samples == 1
     assert clean_out[2].rejected_samples == 0
 
@@ -68,12 +69,12 @@ def test_lone_rejected_first_sample_says_no_data():
     assert estimate is None and message.stamp_ns == 0
 
 
-def test_a_diverging_observer_does_not_poison_the_network():
-    """Without friction terms the observer goes wrong on the frictional platform; the messages
+def test_a_wrong_friction_model_does_not_poison_the_network():
+    """Forced to fit no friction on the frictional platform, the fits are off; the messages
     must stay finite so neighbours keep accepting them and the kinematic stages stay right."""
     import numpy as np
     traj = simulated("rospo_noisy")
-    params = EstimatorParams(num_agents=4, observer_friction="none", mass_friction="none", agreement=False)
+    params = EstimatorParams(num_agents=4, rotation_friction="none", mass_friction="none", agreement=False)
     net = NetworkRunner(GRAPH, params)
     results = net.run(agent_samples(traj))
     for a in GRAPH.agents:

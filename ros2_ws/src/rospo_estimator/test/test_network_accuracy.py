@@ -31,12 +31,18 @@ def noisy():
     return run("rospo_noisy")
 
 
+def com_offset(name):
+    return simulated(name).scenario.com_offset
+
+
 def test_ideal_scenario_meets_the_accuracy_targets(ideal):
+    """Noise-free targets: 1 % in m and J; z_C judged against its size (1.15 cm here), so that
+    an estimate of zero fails."""
     _, metrics = ideal
     for agent, m in metrics.items():
-        assert m["mass"]["final_error"] < 0.02, (agent, m["mass"])
-        assert m["inertia"]["final_error"] < 0.02, (agent, m["inertia"])
-        assert m["z_c"]["final_error"] < 0.01, (agent, m["z_c"])
+        assert m["mass"]["final_error"] < 0.01, (agent, m["mass"])
+        assert m["inertia"]["final_error"] < 0.01, (agent, m["inertia"])
+        assert m["z_c"]["final_error"] < 0.2 * com_offset("rospo_ideal"), (agent, m["z_c"])
         assert m["omega"]["rms_error_last_third"] < 0.01, (agent, m["omega"])
         assert m["v_c"]["rms_error_last_third"] < 0.01, (agent, m["v_c"])
         assert m["z_i"]["rms_error_last_third"] < 0.01, (agent, m["z_i"])
@@ -45,11 +51,13 @@ def test_ideal_scenario_meets_the_accuracy_targets(ideal):
 
 
 def test_noisy_frictional_scenario_meets_the_accuracy_targets(noisy):
+    """Lab noise and Stribeck wheel friction (which the estimator does not model): 5 %, and
+    z_C within half its 1.15 cm (zero would be off by all of it)."""
     _, metrics = noisy
     for agent, m in metrics.items():
-        assert m["mass"]["final_error"] < 0.10, (agent, m["mass"])
-        assert m["inertia"]["final_error"] < 0.10, (agent, m["inertia"])
-        assert m["z_c"]["final_error"] < 0.03, (agent, m["z_c"])
+        assert m["mass"]["final_error"] < 0.05, (agent, m["mass"])
+        assert m["inertia"]["final_error"] < 0.05, (agent, m["inertia"])
+        assert m["z_c"]["final_error"] < 0.5 * com_offset("rospo_noisy"), (agent, m["z_c"])
 
 
 @pytest.fixture(scope="module")
@@ -61,9 +69,9 @@ def test_off_centre_payload_com_is_found(payload):
     """ROSPO's own CoM is only 1 cm from the contact centroid; with a payload it is 10 cm away."""
     _, metrics = payload
     for agent, m in metrics.items():
-        assert m["mass"]["final_error"] < 0.10, (agent, m["mass"])
-        assert m["inertia"]["final_error"] < 0.10, (agent, m["inertia"])
-        assert m["z_c"]["final_error"] < 0.03, (agent, m["z_c"])
+        assert m["mass"]["final_error"] < 0.05, (agent, m["mass"])
+        assert m["inertia"]["final_error"] < 0.05, (agent, m["inertia"])
+        assert m["z_c"]["final_error"] < 0.2 * com_offset("rospo_payload"), (agent, m["z_c"])
 
 
 @pytest.mark.parametrize("scenario", ["ideal", "noisy", "payload"])
@@ -73,7 +81,10 @@ def test_robots_agree_more_than_they_err(scenario, request):
         mean_error = np.mean([m[name]["final_error"] for m in metrics.values()])
         scale = np.mean([np.linalg.norm(np.atleast_1d(m[name]["final"])) for m in metrics.values()])
         gap = spread(columns, name) / (scale if metrics[1][name]["relative"] else 1.0)
-        assert gap < max(0.5 * mean_error, 1e-3), (name, gap, mean_error)
+        # m and J go through the agreement average; z_C is each robot's own (a rotating vector
+        # is not worth averaging by consensus), so robots may differ by millimetres.
+        floor = 3e-3 if name == "z_c" else 1e-3
+        assert gap < max(0.5 * mean_error, floor), (name, gap, mean_error)
 
 
 @pytest.mark.parametrize("max_delay, loss, bound", [(1, 0.0, 0.10), (2, 0.02, 0.15)])

@@ -15,3 +15,14 @@ uint64 sample                 # index of the input sample since the agent starte
 uint32 stages_ready           # bit s-1 set when stage s (1..11) has an estimate
 uint32 rejected_samples       # own input samples rejected so far (NaN, inf, stale)
 uint32 rejected_messages      # neighbour messages rejected so far (NaN, inf, stale, foreign)
+
+# How far to trust it (extensions). One standard deviation of mass (kg), inertia (kg m^2) and
+# z_c (m, the larger principal one); NaN with the quantity. A quantity is published (not NaN)
+# only once its standard deviation is below the publishing bound, and never when m <= 0 or J <= 0.
+float64 mass_std
+float64 inertia_std
+float64 z_c_std
+uint32 converged              # bits: 1 mass, 2 inertia, 4 z_c, 8 z_i, 16 omega, 32 v_c within the converged bound
+uint32 identified             # bits: 1 the rotation fit (J, z_c) is excited, 2 the translation fit (mass) too
+float64[2] friction           # translational viscous (N s/m) and Coulomb (N) friction found; 0 = not called for
+float64[2] rotational_friction   # rotational viscous (N m s) and Coulomb (N m)

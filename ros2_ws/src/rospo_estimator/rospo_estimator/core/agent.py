@@ -15,20 +15,23 @@ from .average_consensus import AverageConsensus
 from .centroid import CentroidConsensus, agreed_edge
 from .edge import EdgeEstimator
 from .graph import metropolis_weight
-from .mass import MassEstimator
-from .messages import (NAN, STAGE_CENTROID, STAGE_COM_VELOCITY, STAGE_DIRECTION, STAGE_LENGTH,
-                       STAGE_MASS, STAGE_MEAN_FORCE, STAGE_OBSERVER, STAGE_RATE,
-                       STAGE_RELATIVE_POSITION, STAGE_RELATIVE_VELOCITY, STAGE_TORQUE,
-                       Estimate, ExchangeMessage, Measurement)
-from .observer import LoadObserver
+from .mass_fit import MassFit
+from .messages import (CONVERGED_INERTIA, CONVERGED_MASS, CONVERGED_OMEGA, CONVERGED_V_C, CONVERGED_Z_C,
+                       CONVERGED_Z_I, IDENTIFIED_ROTATION, IDENTIFIED_TRANSLATION, NAN, STAGE_CENTROID,
+                       STAGE_COM_VELOCITY, STAGE_DIRECTION, STAGE_INERTIA_COM, STAGE_LENGTH, STAGE_MASS,
+                       STAGE_MEAN_FORCE, STAGE_RATE, STAGE_RELATIVE_POSITION, STAGE_RELATIVE_VELOCITY,
+                       STAGE_TORQUE, Estimate, ExchangeMessage, Measurement)
 from .params import EstimatorParams
 from .planar import rotate
+from .rotation_fit import RotationFit
 
 NAN2 = (NAN, NAN)
 _HISTORY = 64   # own velocities kept for pairing with late neighbour messages
 _BRIDGE_SAMPLES = 5   # an edge steps over this many lost samples; more restart its window
 # Channels of the agreement average after the three of stages 7-8: weights and weighted values.
-_AGREED = ("w_observer", "inertia", "z_c_x", "z_c_y", "w_mass", "mass")
+# z_C is not among them: it turns with the load, and an average consensus of a rotating vector
+# lags it by several centimetres on slow graphs, while every robot's own z_C is already close.
+_AGREED = ("w_rotation", "inertia", "inertia_std", "w_mass", "mass", "mass_std")
 # Then the centroid state, whose network mean must be zero (see stage 5 below).
 _CENTROID = ("z_x", "z_y")
 
@@ -51,9 +54,17 @@ class AgentEstimator:
                       for j in neighbors}
         self.centroid = CentroidConsensus(p.sample_time, p.rotate_centroid)
         self.consensus = AverageConsensus(3 + len(_AGREED) + len(_CENTROID), p.consensus_order)
-        self.observer: LoadObserver | None = None
-        self._wrench_history: deque[tuple[tuple[float, float], float]] = deque(maxlen=p.observer_input_delay + 1)
-        self.mass = MassEstimator(p.sample_time, p.samples(p.mass_window), p.mass_friction, p.mass_memory)
+        stride = p.samples(p.fit_row_period)
+        solve_every = max(1, int(round(p.fit_solve_period / p.fit_row_period)))
+        self._fit_args = (p.sample_time, p.samples(p.rotation_window), stride, p.rotation_memory,
+                          p.rotation_friction, solve_every, p.friction_f_critical)
+        self.rotation: RotationFit | None = None
+        self.mass = MassFit(p.sample_time, p.samples(p.mass_window), stride, p.mass_memory, p.mass_friction,
+                            solve_every, p.friction_f_critical)
+        self._wrench_history: deque[tuple[tuple[float, float], float]] = deque(maxlen=max(2, p.fit_input_delay + 1))
+        self._frame_edge: int | None = None   # the neighbour whose edge direction is the body frame
+        self._frame = (1.0, 0.0)
+        self._frame_stamp = 0
         self.omega = NAN
         self._raw = [0.0] * len(_AGREED)     # own outputs fed to the agreement average
         self._centroid_mean = (0.0, 0.0)      # network mean of the centroid states, last step
@@ -69,8 +80,6 @@ class AgentEstimator:
         self._edge_stamp: dict[int, int] = {}
         self._sent: ExchangeMessage | None = None
         self._kinematics_since: int | None = None
-        self._observer_since: int | None = None
-        self._inertia_lp: float | None = None
 
     # -- inputs ---------------------------------------------------------------------------------
     def _accept_messages(self, inbox: Mapping[int, "ExchangeMessage | Sequence[ExchangeMessage]"]) -> None:
@@ -140,8 +149,10 @@ class AgentEstimator:
         total_force = (n * mean[0], n * mean[1])          # f~ = n f_mean (n known, as the thesis)
         total_torque = n * mean[2]
         kinematics = self._kinematics_settled(stamp)
-        inertia, z_c, v_c = self._step_dynamics(stamp, omega, z_i, measurement.velocity, total_force, total_torque)
-        mass, inertia, z_c = self._agreed(mean, inertia, z_c)
+        own = self._step_dynamics(stamp, omega, z_i, measurement.velocity, total_force, total_torque)
+        fit = self._agreed(mean, own)
+        inertia, z_c, mass = fit["inertia"], fit["z_c"], fit["mass"]
+        v_c = self._com_velocity(omega, z_i, z_c, measurement.velocity)
 
         ready = STAGE_MEAN_FORCE
         if self._edge_stamp:
@@ -150,16 +161,26 @@ class AgentEstimator:
             ready |= STAGE_LENGTH | STAGE_RELATIVE_POSITION | STAGE_CENTROID | STAGE_TORQUE
         if rates:
             ready |= STAGE_RATE
-        if self.observer is not None:
-            ready |= STAGE_OBSERVER | STAGE_COM_VELOCITY
+        if not math.isnan(inertia):
+            ready |= STAGE_INERTIA_COM | STAGE_COM_VELOCITY
         if not math.isnan(mass):
             ready |= STAGE_MASS
+        converged = fit["converged"]
+        if kinematics:
+            converged |= CONVERGED_Z_I
+            if rates:
+                converged |= CONVERGED_OMEGA
+                if converged & CONVERGED_Z_C:
+                    converged |= CONVERGED_V_C
         estimate = Estimate(
             agent_id=self.agent_id, sample=k, stamp_ns=stamp,
             mass=mass, inertia=inertia,
             z_i=z_i if kinematics else NAN2, z_c=z_c, omega=self.omega, v_c=v_c,
             stages_ready=ready, rejected_samples=self.rejected_samples,
-            rejected_messages=self.rejected_messages)
+            rejected_messages=self.rejected_messages,
+            mass_std=fit["mass_std"], inertia_std=fit["inertia_std"], z_c_std=fit["z_c_std"],
+            converged=converged, identified=own["identified"],
+            friction=own["friction"], rotational_friction=own["rotational_friction"])
         message = self._message(k, stamp, measurement.velocity)
         self._sent = message
         self._sent_history.append(message)
@@ -230,62 +251,101 @@ class AgentEstimator:
             self._kinematics_since = stamp
         return kinematics
 
-    def _step_dynamics(self, stamp: int, omega: float, z_i, velocity, total_force, total_torque):
-        """Stages 9-11; returns (J, z_C, v_C), NaN before the observer starts."""
-        p = self.params
-        if (self.observer is None and self._kinematics_since is not None
-                and stamp - self._kinematics_since >= p.observer_delay * 1e9):
-            self.observer = LoadObserver(p.sample_time, p.observer_ke, p.observer_k, p.observer_friction,
-                                         p.observer_friction_gain, p.initial_inertia, omega, p.observer_scheme)
-            self._observer_since = stamp
-        # The rate describes sample k-1 and the forces act from one sample to the next, so the
-        # observer gets the wrench of observer_input_delay samples back, and z_C is turned forward.
-        self._wrench_history.append((total_force, total_torque))
-        if self.observer is None:
-            return NAN, NAN2, NAN2
-        held_force, held_torque = self._wrench_history[0]
-        self.observer.step(omega, held_force, held_torque)
-        inertia = self._filtered_inertia(self.observer.inertia)
-        z_c = rotate(self.observer.com_offset, omega * p.sample_time)
-        # Stage 10: v_C = v_i - omega Q (z_i + z_C).
-        rx, ry = z_i[0] + z_c[0], z_i[1] + z_c[1]
-        vx, vy = velocity
-        v_c = (vx + omega * ry, vy - omega * rx)
-        # Stage 11: the mass, once z_C has had time to settle.
-        if stamp - self._observer_since >= p.mass_delay * 1e9:
-            self.mass.step(v_c, total_force)
-        return inertia, z_c, v_c
-
-    def _filtered_inertia(self, raw: float) -> float:
-        tau = self.params.inertia_filter_time
-        if tau <= 0.0 or not (raw > 0.0 and math.isfinite(raw)):
-            return raw
-        if self._inertia_lp is None:
-            self._inertia_lp = raw
+    def _body_frame(self, omega: float) -> tuple[float, float]:
+        """A unit vector turning with the load: the frame edge's direction (body-fixed, stage 2)
+        when that edge has stepped since last time, else the last one turned by omega*Ts."""
+        j = self._frame_edge
+        stamp = self._edge_stamp.get(j, 0)
+        direction = self.edges[j].direction
+        if stamp != self._frame_stamp and direction is not None:
+            self._frame_stamp = stamp
+            self._frame = direction
         else:
-            self._inertia_lp += min(1.0, self.params.sample_time / tau) * (raw - self._inertia_lp)
-        return self._inertia_lp
+            self._frame = rotate(self._frame, omega * self.params.sample_time)
+        return self._frame
 
-    def _agreed(self, mean, inertia: float, z_c):
-        """Feed our own m, J, z_C to the agreement average; report the network's (if asked)."""
-        own_mass = self.mass.mass
-        if self.observer is None:
-            return own_mass, inertia, z_c
-        # Only finite, physical values enter the shared average: one diverging observer must
-        # not put a NaN into the running sums every neighbour checks and would then refuse.
-        usable = inertia > 0.0 and math.isfinite(inertia) and math.isfinite(z_c[0]) and math.isfinite(z_c[1])
-        mass_usable = own_mass > 0.0 and math.isfinite(own_mass)
-        self._raw = [1.0, inertia, z_c[0], z_c[1]] if usable else [0.0, 0.0, 0.0, 0.0]
-        self._raw += [1.0, own_mass] if mass_usable else [0.0, 0.0]
-        mass = own_mass
+    def _step_dynamics(self, stamp: int, omega: float, z_i, velocity, total_force, total_torque) -> dict:
+        """Stages 9 and 11, this robot's own fits; what it can vouch for, NaN elsewhere."""
+        p = self.params
+        self._wrench_history.append((total_force, total_torque))
+        out = {"inertia": NAN, "inertia_std": NAN, "z_c": NAN2, "z_c_std": NAN, "mass": NAN, "mass_std": NAN,
+               "identified": 0, "friction": NAN2, "rotational_friction": NAN2}
+        if self.rotation is None:
+            if self._kinematics_since is None or stamp - self._kinematics_since < p.fit_delay * 1e9:
+                return out
+            self.rotation = RotationFit(*self._fit_args)
+            self._frame_edge = min(self.edges)
+        # The rate and the frame describe sample k-1 (stage 6 pairs with neighbours' k-1) and
+        # forces act from one sample to the next, so the fit gets the wrench of fit_input_delay
+        # samples back; z_C is turned forward by omega*Ts to sample k.
+        frame = self._body_frame(omega)
+        held_force, held_torque = self._wrench_history[0]
+        rot = self.rotation
+        rot.step(omega, frame, held_force, held_torque)
+        fit = rot.fit
+        if fit is None:
+            return out
+        out["rotational_friction"] = rot.friction
+        inertia, inertia_std, com_std = rot.inertia, rot.inertia_std, rot.com_std
+        if not (fit.excitation >= p.min_excitation and inertia > 0.0 and inertia_std <= p.publish_relative_std * inertia
+                and com_std <= p.publish_com_std):
+            self.mass.gap()           # v_C is not known: the mass windows must not span this
+            return out
+        z_c = rotate(rot.com_offset(frame), omega * p.sample_time)
+        out.update(inertia=inertia, inertia_std=inertia_std, z_c=z_c, z_c_std=com_std, identified=IDENTIFIED_ROTATION)
+        # Stage 11 on v_C of this sample (stage 10) and the net force held since the last one.
+        self.mass.step(self._com_velocity(omega, z_i, z_c, velocity), self._wrench_history[-2][0])
+        mfit = self.mass.fit
+        if mfit is not None:
+            out["friction"] = self.mass.friction
+            mass, mass_std = self.mass.mass, self.mass.mass_std
+            if mfit.excitation >= p.min_excitation and mass > 0.0 and mass_std <= p.publish_relative_std * mass:
+                out.update(mass=mass, mass_std=mass_std, identified=IDENTIFIED_ROTATION | IDENTIFIED_TRANSLATION)
+        return out
+
+    @staticmethod
+    def _com_velocity(omega: float, z_i, z_c, velocity):
+        """Stage 10: v_C = v_i - omega Q (z_i + z_C)."""
+        rx, ry = z_i[0] + z_c[0], z_i[1] + z_c[1]
+        return (velocity[0] + omega * ry, velocity[1] - omega * rx)
+
+    def _converged(self, fit: dict) -> int:
+        p = self.params
+        bits = 0
+        if fit["inertia_std"] <= p.converged_relative_std * fit["inertia"]:
+            bits |= CONVERGED_INERTIA
+        if fit["z_c_std"] <= p.converged_com_std:
+            bits |= CONVERGED_Z_C
+        if fit["mass_std"] <= p.converged_relative_std * fit["mass"]:
+            bits |= CONVERGED_MASS
+        return bits
+
+    def _agreed(self, mean, own: dict) -> dict:
+        """Feed our own m and J to the agreement average; report the network's (if asked).
+
+        Only what a robot can vouch for enters the shared average (its weight is 0 otherwise),
+        and a robot reports the average only for what it can vouch for itself. Converged means
+        converged by the robot's own uncertainty and by the team's."""
+        rot_ok = not math.isnan(own["inertia"])
+        mass_ok = not math.isnan(own["mass"])
+        self._raw = [1.0, own["inertia"], own["inertia_std"]] if rot_ok else [0.0] * 3
+        self._raw += [1.0, own["mass"], own["mass_std"]] if mass_ok else [0.0] * 3
+        out = dict(own)
+        converged = self._converged(own)
         if self.params.agreement:
             n = self.params.num_agents
-            _, _, _, aw, aj, azx, azy, amw, am, _, _ = mean   # weights and weighted sums, averaged
-            if aw > 0.5 / n:
-                inertia, z_c = aj / aw, (azx / aw, azy / aw)
-            if not math.isnan(own_mass) and amw > 0.5 / n:
-                mass = am / amw
-        return mass, inertia, z_c
+            aw, aj, ajs, amw, am, ams = mean[3:3 + len(_AGREED)]
+            if rot_ok and aw > 0.5 / n:
+                out.update(inertia=aj / aw, inertia_std=ajs / aw)
+            if mass_ok and amw > 0.5 / n:
+                out.update(mass=am / amw, mass_std=ams / amw)
+            if out["inertia"] <= 0.0:      # a transient of the average: not physical, not published
+                out.update(inertia=NAN, inertia_std=NAN, z_c=NAN2, z_c_std=NAN)
+            if out["mass"] <= 0.0:
+                out.update(mass=NAN, mass_std=NAN)
+            converged &= self._converged(out)
+        out["converged"] = converged
+        return out
 
     def _message(self, k: int, stamp: int, velocity) -> ExchangeMessage:
         edge_z = []

@@ -79,14 +79,28 @@ STAGE_CENTROID = 1 << 4
 STAGE_RATE = 1 << 5
 STAGE_MEAN_FORCE = 1 << 6
 STAGE_TORQUE = 1 << 7
-STAGE_OBSERVER = 1 << 8
+STAGE_INERTIA_COM = 1 << 8
 STAGE_COM_VELOCITY = 1 << 9
 STAGE_MASS = 1 << 10
 
 
+# Bits of Estimate.converged: the quantity is within its converged bound (params.py), by the
+# estimator's own uncertainty and the team's agreement.
+CONVERGED_MASS = 1 << 0
+CONVERGED_INERTIA = 1 << 1
+CONVERGED_Z_C = 1 << 2
+CONVERGED_Z_I = 1 << 3
+CONVERGED_OMEGA = 1 << 4
+CONVERGED_V_C = 1 << 5
+# Bits of Estimate.identified: the fit's data excite every column of its model.
+IDENTIFIED_ROTATION = 1 << 0     # stage 9: J and z_C
+IDENTIFIED_TRANSLATION = 1 << 1  # stage 11: m
+
+
 @dataclass(frozen=True)
 class Estimate:
-    """Robot i's estimate for one input sample; NaN where not estimated yet."""
+    """Robot i's estimate for one input sample; NaN where not estimated yet, or where the
+    estimator cannot vouch for the number (its uncertainty above the publishing bound)."""
     agent_id: int
     sample: int
     stamp_ns: int
@@ -99,3 +113,12 @@ class Estimate:
     stages_ready: int
     rejected_samples: int
     rejected_messages: int
+    # How far to trust it: one standard deviation (kg, kg m^2, m), and the bits above.
+    mass_std: float = NAN
+    inertia_std: float = NAN
+    z_c_std: float = NAN
+    converged: int = 0
+    identified: int = 0
+    # Friction the fits found (0 where the data did not call for a term; NaN before a fit).
+    friction: tuple[float, float] = (NAN, NAN)              # viscous N s/m, Coulomb N
+    rotational_friction: tuple[float, float] = (NAN, NAN)   # viscous N m s, Coulomb N m

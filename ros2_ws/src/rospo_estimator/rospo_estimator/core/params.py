@@ -3,7 +3,7 @@ import dataclasses
 import math
 from dataclasses import dataclass
 
-FRICTION_MODELS = ("none", "viscous", "viscous_coulomb")
+FRICTION_MODELS = ("auto", "none", "viscous", "viscous_coulomb")
 
 
 @dataclass(frozen=True)
@@ -32,29 +32,37 @@ class EstimatorParams:
     # Report the network average of the robots' own m, J and z_C (one more average consensus on
     # the same messages), so that the robots agree; False reports each robot's own values.
     agreement: bool = True
-    # Stage 9: observer gains. The thesis' k_e1 is observer_ke, its k_e2 is observer_k.
-    observer_ke: float = 1.0
-    observer_k: float = 10.0
-    # Stage 9: rotational friction terms estimated alongside z_C and J (thesis model: "none").
-    observer_friction: str = "viscous_coulomb"
-    observer_friction_gain: float = 5.0
-    initial_inertia: float = 1.0
-    # Stage 9: "midpoint" (second order, forces held over the sample) or "backward_euler" (the thesis').
-    observer_scheme: str = "midpoint"
-    # Stage 9: samples between the consensus force/torque and the rate they are paired with.
-    observer_input_delay: int = 2
-    # Stage 9: time constant of a low-pass on the reported J (0 = none). J is constant, so once
-    # the observer has converged the filter only takes out its noise-driven wander.
-    inertia_filter_time: float = 5.0
-    # Stage 9 starts this long after the robot's own kinematic stages settled, s.
-    observer_delay: float = 2.0
-    # Stage 11: integration window of the mass regression, s, and its friction model.
+    # Stages 9 and 11 are least-squares fits on the integrated laws of motion (rotation_fit.py,
+    # mass_fit.py). Friction models: "auto" lets the data choose (none, viscous, viscous +
+    # Coulomb); the others force one.
+    rotation_friction: str = "auto"
+    mass_friction: str = "auto"
+    # Integration windows of the two fits, s.
+    rotation_window: float = 1.5
     mass_window: float = 3.0
-    mass_friction: str = "viscous_coulomb"
-    # Stage 11: memory of the mass regression, s (inf = plain least squares, as the thesis).
+    # Memory of the fits (exponential forgetting), s: early rows, made while the kinematic and
+    # consensus estimates were still settling, fade out.
+    rotation_memory: float = 60.0
     mass_memory: float = 60.0
-    # Stage 11 starts this long after the observer, s (z_C must be close before v_C is usable).
-    mass_delay: float = 10.0
+    # One row every fit_row_period s, one solve every fit_solve_period s.
+    fit_row_period: float = 0.02
+    fit_solve_period: float = 0.1
+    # F statistic a friction term must beat to enter a fit.
+    friction_f_critical: float = 10.0
+    # Samples between the consensus force/torque and the rate they are paired with.
+    fit_input_delay: int = 2
+    # Stage 9 starts this long after the robot's own kinematic stages settled, s.
+    fit_delay: float = 2.0
+    # A fitted quantity is published once its standard deviation is below publish_*, and
+    # flagged converged below converged_* (relative for m and J, metres for z_C); before,
+    # it is NaN. The converged bounds are a third of the lab-noise targets (5 %, 2 cm).
+    publish_relative_std: float = 0.1
+    publish_com_std: float = 0.05
+    converged_relative_std: float = 0.015
+    converged_com_std: float = 0.006
+    # Smallest eigenvalue of a fit's normalized information matrix below which the data do not
+    # identify the load (its columns are nearly collinear: no excitation).
+    min_excitation: float = 1e-3
     # A neighbour whose newest data is older than this (s, by stamps) is left out until it speaks again.
     neighbor_timeout: float = 0.5
 
@@ -63,11 +71,15 @@ class EstimatorParams:
             raise ValueError(f"num_agents must be at least 1, got {self.num_agents}")
         if not self.sample_time > 0:
             raise ValueError(f"sample_time must be positive, got {self.sample_time}")
-        for name in ("observer_friction", "mass_friction"):
+        for name in ("rotation_friction", "mass_friction"):
             if getattr(self, name) not in FRICTION_MODELS:
                 raise ValueError(f"{name} must be one of {FRICTION_MODELS}, got {getattr(self, name)!r}")
-        if self.observer_scheme not in ("midpoint", "backward_euler"):
-            raise ValueError(f"observer_scheme must be midpoint or backward_euler, got {self.observer_scheme!r}")
+        for name in ("rotation_window", "mass_window", "rotation_memory", "mass_memory", "fit_row_period",
+                     "fit_solve_period"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"{name} must be positive, got {getattr(self, name)}")
+        if self.fit_input_delay < 0:
+            raise ValueError(f"fit_input_delay must be at least 0, got {self.fit_input_delay}")
         if not 0.0 < self.direction_gain <= 1.0:
             raise ValueError(f"direction_gain must be in (0, 1], got {self.direction_gain}")
 

@@ -1,17 +1,22 @@
 """Rigid planar load pushed by tilting-rotor turrets, with friction, an operator and sensor noise.
 
-The operator tracks a twist reference with the control law of Petitti et al. (ICRA 2016),
-knowing the true parameters and friction; it first keeps omega of one sign (the length
-estimates need it), then varies net force and torque. Forces are held over each sample (the
-actuators update at the sample rate) and the body is integrated with RK4 substeps.
+The operator tracks a twist reference (`operator.py`) with the control law of Petitti et al.
+(ICRA 2016), knowing the true parameters and friction, plus internal forces that cancel in the
+net force and torque. Forces are held over each sample (the actuators update at the sample rate)
+and the body is integrated with RK4 substeps of at most 1 ms. Nothing here is shared with the
+estimator: the friction laws are the simulator's own (`friction_laws.py`), and the measurements
+carry effects the estimator does not model (per-rotor thrust calibration errors).
 """
 import math
+import random
 from dataclasses import dataclass
 
 import numpy as np
 
-from ..core.friction import RATE_EPS, SPEED_EPS, smooth_sign
+from .operator import Reference
 from .scenario import Scenario
+
+MAX_SUBSTEP = 1e-3     # s
 
 
 @dataclass
@@ -37,102 +42,123 @@ class Trajectory:
         return np.round(self.t * 1e9).astype(np.int64)
 
 
-def _rot(yaw: float) -> np.ndarray:
-    c, s = math.cos(yaw), math.sin(yaw)
-    return np.array([[c, -s], [s, c]])
-
-
-def reference_twist(t: float, one_sign_until: float) -> tuple[np.ndarray, np.ndarray, float, float]:
-    """(v_d, v_d', omega_d, omega_d'): bounded, rich, one-signed omega first."""
-    a, w1, w2 = 0.25, 2 * math.pi / 9.0, 2 * math.pi / 13.0
-    v = np.array([a * math.sin(w1 * t), a * math.sin(w2 * t + 0.7)])
-    dv = np.array([a * w1 * math.cos(w1 * t), a * w2 * math.cos(w2 * t + 0.7)])
-    if t < one_sign_until:
-        w3 = 2 * math.pi / 7.0
-        om, dom = 0.8 + 0.3 * math.sin(w3 * t), 0.3 * w3 * math.cos(w3 * t)
-    else:
-        s = t - one_sign_until
-        w4, w5 = 2 * math.pi / 11.0, 2 * math.pi / 3.7
-        ramp = min(1.0, s / 2.0)
-        om = 0.8 * math.cos(w4 * s) * 1.0 + 0.35 * math.sin(w5 * s) * ramp
-        dom = -0.8 * w4 * math.sin(w4 * s) + 0.35 * w5 * math.cos(w5 * s) * ramp
-    return v, dv, om, dom
-
-
 class PlatformSimulator:
     def __init__(self, scenario: Scenario):
         self.sc = scenario
-        self.body = np.array(scenario.turret_positions, dtype=float)   # (n, 2), relative to CoM
-        self.centroid_body = self.body.mean(axis=0)                      # p_G - p_C in the body frame
+        self.body = [tuple(map(float, p)) for p in scenario.turret_positions]   # relative to the CoM
+        n = len(self.body)
+        self.centroid_body = (sum(p[0] for p in self.body) / n, sum(p[1] for p in self.body) / n)
+        self.z_body = [(p[0] - self.centroid_body[0], p[1] - self.centroid_body[1]) for p in self.body]
+        self.z_norm2 = sum(x * x + y * y for x, y in self.z_body)
+        rng = random.Random(scenario.seed * 7919 + 17)
+        mismatch = scenario.noise.thrust_mismatch
+        self.thrust_true = [scenario.thrust_coefficient * (1.0 + (rng.gauss(0.0, mismatch) if mismatch else 0.0))
+                            for _ in self.body]
+        op = scenario.operator
+        self._internal = [(rng.uniform(-1, 1), rng.uniform(-1, 1), rng.uniform(0.05, 0.3), rng.uniform(0, 6.3))
+                          for _ in range(2 * n)] if op.internal else []
+        self.reference = Reference(op, scenario.duration)
 
-    def _accel(self, state: np.ndarray, forces: np.ndarray) -> np.ndarray:
-        sc, fr = self.sc, self.sc.friction
-        _, _, yaw, vx, vy, om = state
-        r = self.body @ _rot(yaw).T                          # p_i - p_C, world
-        net = forces.sum(axis=0)
-        torque = float(np.sum(r[:, 0] * forces[:, 1] - r[:, 1] * forces[:, 0]))
+    # -- physics ------------------------------------------------------------------------------
+    def _friction(self, vx: float, vy: float, om: float) -> tuple[float, float, float]:
+        """Friction force (x, y) and torque, opposing the motion."""
+        fr = self.sc.friction
         speed = math.hypot(vx, vy)
-        drag = -fr.viscous * np.array([vx, vy])
+        fx = fy = 0.0
         if speed > 0.0:
-            drag -= fr.coulomb * smooth_sign(speed, SPEED_EPS) * np.array([vx, vy]) / speed
-        torque += -fr.rot_viscous * om - fr.rot_coulomb * smooth_sign(om, RATE_EPS)
-        acc = (net + drag) / sc.mass
-        return np.array([vx, vy, om, acc[0], acc[1], torque / sc.inertia])
+            mag = fr.translation.resist(speed)
+            fx, fy = -mag * vx / speed, -mag * vy / speed
+        return fx, fy, -fr.rotation.resist(om)
 
-    def _operator(self, t: float, state: np.ndarray) -> np.ndarray:
-        sc, fr = self.sc, self.sc.friction
+    def _deriv(self, state, net, a_cross, b_dot):
         _, _, yaw, vx, vy, om = state
-        v = np.array([vx, vy])
-        v_d, dv_d, om_d, dom_d = reference_twist(t, sc.one_sign_until)
-        u_c = dv_d + 2.0 * (v_d - v)
-        u_w = dom_d + 4.0 * (om_d - om)
-        speed = math.hypot(vx, vy)
-        comp = fr.viscous * v + (fr.coulomb * smooth_sign(speed, SPEED_EPS) * v / speed if speed > 0 else 0.0)
-        comp_torque = fr.rot_viscous * om + fr.rot_coulomb * smooth_sign(om, RATE_EPS)
-        rot = _rot(yaw)
-        z = (self.body - self.centroid_body) @ rot.T          # z_i, world
-        z_c = self.centroid_body @ rot.T                       # p_G - p_C, world
-        net = sc.mass * u_c + comp
-        torque = sc.inertia * u_w + comp_torque
-        lam = (torque - (z_c[0] * net[1] - z_c[1] * net[0])) / float(np.sum(z * z))
-        n = sc.num_turrets
-        return net / n + lam * np.stack([-z[:, 1], z[:, 0]], axis=1)
+        c, s = math.cos(yaw), math.sin(yaw)
+        fx, fy, tq = self._friction(vx, vy, om)
+        torque = c * a_cross - s * b_dot + tq          # sum (R b_i) x f_i, plus friction
+        return (vx, vy, om, (net[0] + fx) / self.sc.mass, (net[1] + fy) / self.sc.mass, torque / self.sc.inertia)
 
+    # -- the operator -------------------------------------------------------------------------
+    def _forces(self, t: float, state) -> list[tuple[float, float]]:
+        sc = self.sc
+        _, _, yaw, vx, vy, om = state
+        (vdx, vdy), (dvx, dvy), om_d, dom_d = self.reference(t)
+        ucx, ucy = dvx + 2.0 * (vdx - vx), dvy + 2.0 * (vdy - vy)
+        u_w = dom_d + 4.0 * (om_d - om)
+        fx, fy, tq = self._friction(vx, vy, om)
+        net = (sc.mass * ucx - fx, sc.mass * ucy - fy)
+        torque = sc.inertia * u_w - tq
+        c, s = math.cos(yaw), math.sin(yaw)
+        gx, gy = self.centroid_body
+        zcx, zcy = c * gx - s * gy, s * gx + c * gy            # p_G - p_C, world
+        lam = (torque - (zcx * net[1] - zcy * net[0])) / self.z_norm2
+        n = len(self.body)
+        out = []
+        for bx, by in self.z_body:
+            zx, zy = c * bx - s * by, s * bx + c * by
+            out.append((net[0] / n - lam * zy, net[1] / n + lam * zx))
+        if self._internal:
+            out = self._add_internal(t, out, c, s)
+        return out
+
+    def _add_internal(self, t, forces, c, s):
+        """Squeeze forces: any pattern with zero sum and zero torque about the CoM."""
+        amp = self.sc.operator.internal
+        n = len(forces)
+        g = []
+        for i in range(n):
+            ax, ay, f, ph = self._internal[2 * i]
+            g.append((amp * ax * math.sin(2 * math.pi * f * t + ph), amp * ay * math.cos(2 * math.pi * f * t + ph)))
+        mx, my = sum(x for x, _ in g) / n, sum(y for _, y in g) / n
+        g = [(x - mx, y - my) for x, y in g]
+        zs = [(c * bx - s * by, s * bx + c * by) for bx, by in self.z_body]
+        gx, gy = self.centroid_body
+        rs = [(zx + c * gx - s * gy, zy + s * gx + c * gy) for zx, zy in zs]
+        torque = sum(rx * y - ry * x for (rx, ry), (x, y) in zip(rs, g))
+        mu = torque / self.z_norm2
+        return [(fx + x + mu * zy, fy + y - mu * zx) for (fx, fy), (x, y), (zx, zy) in zip(forces, g, zs)]
+
+    # -- the run ------------------------------------------------------------------------------
     def run(self) -> Trajectory:
         sc = self.sc
         steps = int(round(sc.duration * sc.rate_hz)) + 1
         ts = 1.0 / sc.rate_hz
-        h = ts / sc.substeps
-        state = np.zeros(6)
-        state[2] = 0.3                                   # initial yaw
-        v_d, _, om_d, _ = reference_twist(0.0, sc.one_sign_until)
-        state[3:5], state[5] = v_d, om_d
-        out = {k: [] for k in ("p_c", "yaw", "v_c", "omega", "f_i")}
+        sub = max(1, math.ceil(ts / MAX_SUBSTEP - 1e-9))
+        h = ts / sub
+        v_d, _, om_d, _ = self.reference(0.0)
+        state = (0.0, 0.0, 0.3, v_d[0], v_d[1], om_d)          # initial yaw 0.3 rad
+        p_c, yaw, v_c, omega, f_i = [], [], [], [], []
         for k in range(steps):
-            t = k * ts
-            forces = self._operator(t, state)
-            for name, value in (("p_c", state[0:2].copy()), ("yaw", state[2]), ("v_c", state[3:5].copy()),
-                                ("omega", state[5]), ("f_i", forces)):
-                out[name].append(value)
-            for _ in range(sc.substeps):
-                k1 = self._accel(state, forces)
-                k2 = self._accel(state + 0.5 * h * k1, forces)
-                k3 = self._accel(state + 0.5 * h * k2, forces)
-                k4 = self._accel(state + h * k3, forces)
-                state = state + (h / 6.0) * (k1 + 2 * k2 + 2 * k3 + k4)
-        t = np.arange(steps) * ts
-        yaw = np.array(out["yaw"])
-        p_c, v_c, omega = np.array(out["p_c"]), np.array(out["v_c"]), np.array(out["omega"])
-        f_i = np.array(out["f_i"])
+            forces = self._forces(k * ts, state)
+            p_c.append(state[0:2])
+            yaw.append(state[2])
+            v_c.append(state[3:5])
+            omega.append(state[5])
+            f_i.append(forces)
+            net = (sum(f[0] for f in forces), sum(f[1] for f in forces))
+            # Torque of the held forces about the CoM, for any yaw: c * A - s * B.
+            a_cross = sum(bx * fy - by * fx for (bx, by), (fx, fy) in zip(self.body, forces))
+            b_dot = sum(bx * fx + by * fy for (bx, by), (fx, fy) in zip(self.body, forces))
+            for _ in range(sub):
+                k1 = self._deriv(state, net, a_cross, b_dot)
+                k2 = self._deriv(tuple(x + 0.5 * h * d for x, d in zip(state, k1)), net, a_cross, b_dot)
+                k3 = self._deriv(tuple(x + 0.5 * h * d for x, d in zip(state, k2)), net, a_cross, b_dot)
+                k4 = self._deriv(tuple(x + h * d for x, d in zip(state, k3)), net, a_cross, b_dot)
+                state = tuple(x + (h / 6.0) * (a + 2 * b + 2 * c + d) for x, a, b, c, d in zip(state, k1, k2, k3, k4))
+        return self._trajectory(np.arange(steps) * ts, np.array(p_c), np.array(yaw), np.array(v_c),
+                                np.array(omega), np.array(f_i))
+
+    def _trajectory(self, t, p_c, yaw, v_c, omega, f_i) -> Trajectory:
+        sc = self.sc
+        body = np.array(self.body)
         c, s = np.cos(yaw), np.sin(yaw)
         rot = np.stack([np.stack([c, -s], -1), np.stack([s, c], -1)], -2)     # (N, 2, 2)
-        r = np.einsum("kab,nb->kna", rot, self.body)                          # p_i - p_C
+        r = np.einsum("kab,nb->kna", rot, body)                               # p_i - p_C
         p_i = p_c[:, None, :] + r
         v_i = v_c[:, None, :] + omega[:, None, None] * np.stack([-r[..., 1], r[..., 0]], -1)
-        z_c = np.einsum("kab,b->ka", rot, self.centroid_body)
+        z_c = np.einsum("kab,b->ka", rot, np.array(self.centroid_body))
         z_i = r - z_c[:, None, :]
         body_force = np.einsum("kba,knb->kna", rot, f_i)                     # R^T f
-        rotor = np.sqrt(np.linalg.norm(body_force, axis=2) / sc.thrust_coefficient)
+        rotor = np.sqrt(np.linalg.norm(body_force, axis=2) / np.array(self.thrust_true)[None, :])
         servo = np.arctan2(body_force[..., 1], body_force[..., 0])
         traj = Trajectory(sc, t, p_c, yaw, v_c, omega, p_i, v_i, f_i, z_i, z_c, rotor, servo, {})
         traj.measured = _measure(traj, np.random.default_rng(sc.seed))
@@ -159,7 +185,8 @@ def _measure(traj: Trajectory, rng: np.random.Generator) -> dict:
 
 
 def measured_forces(traj: Trajectory) -> np.ndarray:
-    """World forces from the noisy rotor speeds, servo angles and yaw, as the bridge computes them."""
+    """World forces from the noisy rotor speeds, servo angles and yaw, as the bridge computes them
+    (with the platform file's thrust coefficient, not the rotors' true ones)."""
     m = traj.measured
     mag = traj.scenario.thrust_coefficient * m["rotor_speed"] ** 2
     ang = m["servo"] + m["yaw"][:, None]

@@ -1,18 +1,28 @@
-"""Scenarios: the ROSPO platform of the thesis, ideal and as a motion-capture lab sees it."""
+"""Scenarios: a load, its contacts and graph, its friction, the operator's excitation, the sensors.
+
+The ROSPO platform of the thesis (ideal, as a motion-capture lab sees it, with a payload) is one
+member of the randomized family in `generator.py`; the estimator is judged on that family.
+"""
 import math
 from dataclasses import dataclass, field, replace
+
+from .friction_laws import NO_FRICTION, FrictionLaw
 
 HZ_TO_RAD_S = 2.0 * math.pi
 THESIS_THRUST_COEFFICIENT_HZ = 6.5e-4                       # N / Hz^2 (thesis section 3.4.3)
 THRUST_COEFFICIENT = THESIS_THRUST_COEFFICIENT_HZ / HZ_TO_RAD_S ** 2   # N / (rad/s)^2
+OPERATOR_STYLES = ("spin_wobble", "piecewise", "chirp")
 
 
 @dataclass(frozen=True)
 class Friction:
-    viscous: float = 0.0          # N s/m on the CoM velocity
-    coulomb: float = 0.0          # N
-    rot_viscous: float = 0.0      # N m s on omega
-    rot_coulomb: float = 0.0      # N m
+    translation: FrictionLaw = NO_FRICTION     # on the CoM speed, N (per m/s for viscous)
+    rotation: FrictionLaw = NO_FRICTION        # on omega, N m (per rad/s for viscous)
+
+    @property
+    def label(self) -> str:
+        return self.translation.law if self.translation.law == self.rotation.law else \
+            f"{self.translation.law}/{self.rotation.law}"
 
 
 @dataclass(frozen=True)
@@ -24,6 +34,24 @@ class Noise:
     turret_velocity: float = 0.0     # m/s, contact-point twist (noisier: turret markers only)
     rotor_relative: float = 0.0      # fraction of the rotor speed
     servo: float = 0.0               # rad
+    # Each rotor's true thrust coefficient differs from the platform file's by this fraction
+    # (one draw per turret and run): a calibration error, which no estimator can see.
+    thrust_mismatch: float = 0.0
+
+
+@dataclass(frozen=True)
+class Operator:
+    """How the load is excited: a twist reference tracked with the true parameters."""
+    style: str = "spin_wobble"
+    spin_until: float = 30.0      # omega keeps one sign until then (the lengths need it)
+    speed: float = 0.25           # m/s, amplitude of the CoM velocity reference
+    rate: float = 0.8             # rad/s, amplitude of the rate reference
+    internal: float = 0.0         # N: internal (squeeze) forces, cancelling in net force and torque
+    seed: int = 0
+
+    def __post_init__(self):
+        if self.style not in OPERATOR_STYLES:
+            raise ValueError(f"operator style must be one of {OPERATOR_STYLES}, got {self.style!r}")
 
 
 @dataclass(frozen=True)
@@ -37,16 +65,23 @@ class Scenario:
     thrust_coefficient: float = THRUST_COEFFICIENT
     duration: float = 90.0
     rate_hz: float = 100.0
-    substeps: int = 10
     friction: Friction = field(default_factory=Friction)
     noise: Noise = field(default_factory=Noise)
+    operator: Operator = field(default_factory=Operator)
     seed: int = 1
-    # Operator: omega keeps one sign until this time, then net force and torque vary freely.
-    one_sign_until: float = 30.0
+    # Labels of the family member this is (for reports): noise class, graph kind.
+    noise_class: str = "none"
+    graph_kind: str = "path"
 
     @property
     def num_turrets(self) -> int:
         return len(self.turret_positions)
+
+    @property
+    def com_offset(self) -> float:
+        """|z_C|: distance from the contact centroid to the CoM, m."""
+        n = self.num_turrets
+        return math.hypot(sum(p[0] for p in self.turret_positions) / n, sum(p[1] for p in self.turret_positions) / n)
 
     def with_(self, **changes) -> "Scenario":
         return replace(self, **changes)
@@ -65,10 +100,16 @@ ROSPO_IDEAL = Scenario(name="rospo_ideal", mass=5.35, inertia=0.6156,
                        turret_positions=ROSPO_TURRETS, edges=ROSPO_EDGES)
 
 MOCAP_LAB_NOISE = Noise(position=0.0005, yaw=0.002, platform_velocity=0.005, platform_rate=0.01,
-                        turret_velocity=0.01, rotor_relative=0.01, servo=0.01)
-WHEEL_FRICTION = Friction(viscous=1.5, coulomb=0.4, rot_viscous=0.22, rot_coulomb=0.03)
+                        turret_velocity=0.005, rotor_relative=0.01, servo=0.0087, thrust_mismatch=0.005)
+# Wheels: viscous plus a large Coulomb part with a breakaway peak (thesis ch. 3 and 5).
+WHEEL_FRICTION = Friction(
+    translation=FrictionLaw("stribeck", viscous=1.5, coulomb=0.4, breakaway=0.6, stribeck_speed=0.03,
+                            sign_width=0.002),
+    rotation=FrictionLaw("stribeck", viscous=0.22, coulomb=0.03, breakaway=0.045, stribeck_speed=0.05,
+                         sign_width=0.005))
 
-ROSPO_NOISY = ROSPO_IDEAL.with_(name="rospo_noisy", noise=MOCAP_LAB_NOISE, friction=WHEEL_FRICTION)
+ROSPO_NOISY = ROSPO_IDEAL.with_(name="rospo_noisy", noise=MOCAP_LAB_NOISE, friction=WHEEL_FRICTION,
+                                noise_class="lab")
 
 # ROSPO carrying an off-centre payload: the CoM sits 9 cm from the contact centroid (instead
 # of about 1 cm), so that z_C is worth estimating; mass and inertia as the platform plus 1.2 kg.
@@ -86,4 +127,5 @@ def ring_scenario(n: int, seed: int = 1, duration: float = 20.0) -> Scenario:
     rng = random.Random(seed)
     positions = tuple(_polar(40 + rng.uniform(-3, 3), 360.0 * k / n + rng.uniform(-5, 5) * 4 / n) for k in range(n))
     edges = tuple((k, k % n + 1) for k in range(1, n + 1))
-    return ROSPO_NOISY.with_(name=f"ring_{n}", turret_positions=positions, edges=edges, duration=duration, seed=seed)
+    return ROSPO_NOISY.with_(name=f"ring_{n}", turret_positions=positions, edges=edges, duration=duration,
+                             seed=seed, graph_kind="ring")

@@ -1,0 +1,78 @@
+"""Stage 11: the mass and translational friction by least squares on the integrated law of motion.
+
+Over a window [t-W, t], per axis,
+    m (v_C(t) - v_C(t-W)) + beta int v_C + F_c int s(v_C) = int f~
+is linear in (m, beta, F_c), with s(v) = tanh(|v|/eps) v/|v|. The thesis fitted one-step
+differences of v_C, which noise makes badly conditioned, and its mass never settled because of
+wheel friction. Friction columns enter only when the data call for them (`least_squares.py`).
+"""
+import math
+
+import numpy as np
+
+from .friction import SPEED_EPS, smooth_sign
+from .least_squares import Fit, NestedLeastSquares
+from .windowed import WindowedIntegrals
+
+# Column counts of the candidate models: m; then viscous; then Coulomb.
+MODELS = {"none": (1,), "viscous": (2,), "viscous_coulomb": (3,), "auto": (1, 2, 3)}
+
+
+class MassFit:
+    def __init__(self, sample_time: float, window_samples: int, stride: int, memory: float,
+                 friction: str = "auto", solve_every: int = 5, f_critical: float = 10.0):
+        self.ts = sample_time
+        # Two rows (x and y) per window.
+        self.ls = NestedLeastSquares(3, MODELS[friction],
+                                     memory_rows=2 * memory / (sample_time * stride),
+                                     rows_per_window=2 * window_samples / stride, f_critical=f_critical)
+        self.window = WindowedIntegrals(6, window_samples, stride)
+        self.solve_every = solve_every
+        self._rows: list = []
+        self._ys: list = []
+        self._last = None
+        self.fit: Fit | None = None
+
+    def gap(self) -> None:
+        self.window.reset()
+        self._last = None
+
+    def step(self, velocity, force, samples: int = 1) -> None:
+        """v_C at the end of an interval over which the net force was held."""
+        vx, vy = velocity
+        speed = math.hypot(vx, vy)
+        k = smooth_sign(speed, SPEED_EPS) / speed if speed > 0.0 else 0.0
+        now = (vx, vy, k * vx, k * vy)
+        last = self._last
+        self._last = now
+        if last is None:
+            return
+        h = self.ts * samples
+        half = 0.5 * h
+        row = self.window.push((vx, vy), (h * force[0], h * force[1], half * (last[0] + vx), half * (last[1] + vy),
+                                          half * (last[2] + now[2]), half * (last[3] + now[3])))
+        if row is None:
+            return
+        (dvx, dvy), (fx, fy, wx, wy, sx, sy) = row
+        self._rows += ((dvx, wx, sx), (dvy, wy, sy))
+        self._ys += (fx, fy)
+        if len(self._rows) >= 2 * self.solve_every:
+            self.ls.add(np.array(self._rows), np.array(self._ys))
+            self._rows.clear()
+            self._ys.clear()
+            self.fit = self.ls.solve()
+
+    @property
+    def mass(self) -> float:
+        return float(self.fit.theta[0]) if self.fit is not None else math.nan
+
+    @property
+    def mass_std(self) -> float:
+        return self.fit.std(0) if self.fit is not None else math.nan
+
+    @property
+    def friction(self) -> tuple[float, float]:
+        """(viscous N s/m, Coulomb N), 0 where the data did not call for the term."""
+        if self.fit is None:
+            return (math.nan, math.nan)
+        return (float(self.fit.theta[1]), float(self.fit.theta[2]))

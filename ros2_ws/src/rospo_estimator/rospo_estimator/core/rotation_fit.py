@@ -1,0 +1,94 @@
+"""Stage 9: J, z_C and rotational friction by least squares on the integrated rotational law.
+
+About the CoM, J omega' = eta~ + z_C x f~ - b omega - tau_c s(omega). In a frame that turns with
+the load z_C is a constant c, z_C = R c, and z_C x f~ = c . R^T (f~_y, -f~_x). Over a window:
+    J (omega(t) - omega(t-W)) - c . int R^T (f~_y, -f~_x) + b int omega + tau_c int s(omega) = int eta~
+is linear in theta = (J, c_x, c_y, b, tau_c). The body frame is the robot's own edge direction,
+which stage 2 keeps body-fixed: unlike an integral of omega, it does not drift. Friction columns
+enter only when the data call for them (`least_squares.py`). This replaces the thesis' adaptive
+observer, whose constant gains made J wander with noise and diverge on loads it was not tuned for.
+"""
+import math
+
+import numpy as np
+
+from .friction import RATE_EPS, smooth_sign
+from .least_squares import Fit, NestedLeastSquares
+from .windowed import WindowedIntegrals
+
+# Column counts of the candidate models: J and c; then viscous; then Coulomb.
+MODELS = {"none": (3,), "viscous": (4,), "viscous_coulomb": (5,), "auto": (3, 4, 5)}
+
+
+class RotationFit:
+    def __init__(self, sample_time: float, window_samples: int, stride: int, memory: float,
+                 friction: str = "auto", solve_every: int = 5, f_critical: float = 10.0):
+        self.ts = sample_time
+        self.ls = NestedLeastSquares(5, MODELS[friction],
+                                     memory_rows=memory / (sample_time * stride),
+                                     rows_per_window=window_samples / stride, f_critical=f_critical)
+        self.window = WindowedIntegrals(5, window_samples, stride)
+        self.solve_every = solve_every
+        self._rows: list = []
+        self._ys: list = []
+        self._last = None                          # (omega, u, s(omega)) at the previous sample
+        self.fit: Fit | None = None
+
+    def gap(self) -> None:
+        self.window.reset()
+        self._last = None
+
+    def step(self, omega: float, frame, force, torque: float, samples: int = 1) -> None:
+        """omega and the body frame (unit vector) at the end of an interval of `samples` sample
+        times, over which the net force and the torque term eta~ were held."""
+        s = smooth_sign(omega, RATE_EPS)
+        last = self._last
+        self._last = (omega, frame, s)
+        if last is None:
+            return
+        h = self.ts * samples
+        om0, (u0x, u0y), s0 = last
+        ux, uy = 0.5 * (u0x + frame[0]), 0.5 * (u0y + frame[1])
+        gx, gy = force[1], -force[0]
+        row = self.window.push((omega,), (h * (ux * gx + uy * gy), h * (ux * gy - uy * gx),
+                                          0.5 * h * (om0 + omega), 0.5 * h * (s0 + s), h * torque))
+        if row is None:
+            return
+        (d_omega,), (g1, g2, w, sg, eta) = row
+        self._rows.append((d_omega, -g1, -g2, w, sg))
+        self._ys.append(eta)
+        if len(self._rows) >= self.solve_every:
+            self.ls.add(np.array(self._rows), np.array(self._ys))
+            self._rows.clear()
+            self._ys.clear()
+            self.fit = self.ls.solve()
+
+    # -- results ------------------------------------------------------------------------------
+    @property
+    def inertia(self) -> float:
+        return float(self.fit.theta[0]) if self.fit is not None else math.nan
+
+    @property
+    def inertia_std(self) -> float:
+        return self.fit.std(0) if self.fit is not None else math.nan
+
+    def com_offset(self, frame) -> tuple[float, float]:
+        """z_C = p_G - p_C in the world, for the body frame `frame` (unit vector)."""
+        if self.fit is None:
+            return (math.nan, math.nan)
+        cx, cy = self.fit.theta[1], self.fit.theta[2]
+        return (frame[0] * cx - frame[1] * cy, frame[1] * cx + frame[0] * cy)
+
+    @property
+    def com_std(self) -> float:
+        """Radius of z_C's uncertainty: the larger principal standard deviation, m."""
+        if self.fit is None:
+            return math.nan
+        return math.sqrt(max(0.0, float(np.linalg.eigvalsh(self.fit.covariance[1:3, 1:3])[-1])))
+
+    @property
+    def friction(self) -> tuple[float, float]:
+        """(viscous N m s, Coulomb N m), 0 where the data did not call for the term."""
+        if self.fit is None:
+            return (math.nan, math.nan)
+        return (float(self.fit.theta[3]), float(self.fit.theta[4]))

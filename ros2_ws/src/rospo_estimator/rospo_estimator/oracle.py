@@ -1,0 +1,83 @@
+"""The centralized oracle: what the measured signals allow, fitted in one batch by one computer.
+
+It sees every robot's measured contact velocity and force at once, and the contact positions
+from motion capture (which no robot of the decentralized estimator sees), and fits the same
+integrated laws of motion as stages 9 and 11 in one batch least squares, with viscous and
+Coulomb friction. The decentralized estimate should come close to it; where both are off, the
+data (or the model) are the limit, not the consensus.
+"""
+import math
+
+import numpy as np
+
+RATE_EPS, SPEED_EPS = 0.05, 0.02
+
+
+def _window_rows(cum: np.ndarray, w: int) -> np.ndarray:
+    """Integrals over [k-w, k] for every k >= w, from cumulative integrals (first row 0)."""
+    return cum[w:] - cum[:-w]
+
+
+def _cumulative(increments: np.ndarray) -> np.ndarray:
+    return np.concatenate([np.zeros((1,) + increments.shape[1:]), np.cumsum(increments, axis=0)])
+
+
+def centralized_fit(t: np.ndarray, v_i: np.ndarray, f_i: np.ndarray, p_i: np.ndarray,
+                    window: float = 1.5, mass_window: float = 3.0, start: float = 5.0) -> dict:
+    """t (N,), v_i, f_i, p_i (N, n, 2), world frame. Forces are held from one sample to the next."""
+    h = float(np.median(np.diff(t)))
+    z = p_i - p_i.mean(axis=1, keepdims=True)
+    dv = v_i - v_i.mean(axis=1, keepdims=True)
+    omega = np.sum(z[..., 0] * dv[..., 1] - z[..., 1] * dv[..., 0], axis=1) / np.sum(z * z, axis=(1, 2))
+    # Body rotation since the start: the angle that best turns the first contact layout onto each one.
+    z0 = z[0]
+    psi = np.unwrap(np.arctan2(np.sum(z0[:, 0] * z[..., 1] - z0[:, 1] * z[..., 0], axis=1),
+                               np.sum(z0[:, 0] * z[..., 0] + z0[:, 1] * z[..., 1], axis=1)))
+    force = f_i.sum(axis=1)
+    eta = np.sum(z[..., 0] * f_i[..., 1] - z[..., 1] * f_i[..., 0], axis=1)
+    # Over [k, k+1]: the force of k, the mean rotation of the interval.
+    mid = 0.5 * (psi[:-1] + psi[1:])
+    c, s = np.cos(mid), np.sin(mid)
+    gx, gy = force[:-1, 1], -force[:-1, 0]
+    body_g = np.stack([c * gx + s * gy, -s * gx + c * gy], axis=1)
+    sign = np.tanh(omega / RATE_EPS)
+    inc = np.column_stack([h * body_g, 0.5 * h * (omega[:-1] + omega[1:]), 0.5 * h * (sign[:-1] + sign[1:]),
+                           h * eta[:-1]])
+    w = max(1, int(round(window / h)))
+    rows = _window_rows(_cumulative(inc), w)
+    d_omega = omega[w:] - omega[:-w]
+    keep = t[w:] >= t[0] + start
+    phi = np.column_stack([d_omega, -rows[:, 0], -rows[:, 1], rows[:, 2], rows[:, 3]])[keep]
+    theta, *_ = np.linalg.lstsq(phi, rows[:, 4][keep], rcond=None)
+    inertia, cx, cy = theta[:3]
+    cz, sz = np.cos(psi), np.sin(psi)
+    z_c = np.stack([cz * cx - sz * cy, sz * cx + cz * cy], axis=1)
+    # The mass: v_C = mean v_i - omega Q z_C (the z_i average to zero).
+    v_c = v_i.mean(axis=1) - omega[:, None] * np.stack([-z_c[:, 1], z_c[:, 0]], axis=1)
+    speed = np.linalg.norm(v_c, axis=1)
+    unit = np.where(speed[:, None] > 0, v_c / np.maximum(speed, 1e-300)[:, None], 0.0)
+    sv = np.tanh(speed / SPEED_EPS)[:, None] * unit
+    inc = np.concatenate([h * force[:-1], 0.5 * h * (v_c[:-1] + v_c[1:]), 0.5 * h * (sv[:-1] + sv[1:])], axis=1)
+    wm = max(1, int(round(mass_window / h)))
+    rows = _window_rows(_cumulative(inc), wm)
+    dvc = v_c[wm:] - v_c[:-wm]
+    keep = t[wm:] >= t[0] + start
+    phi = np.concatenate([np.column_stack([dvc[:, a], rows[:, 2 + a], rows[:, 4 + a]])[keep] for a in (0, 1)])
+    y = np.concatenate([rows[:, a][keep] for a in (0, 1)])
+    mtheta, *_ = np.linalg.lstsq(phi, y, rcond=None)
+    return {"mass": float(mtheta[0]), "inertia": float(inertia), "z_c": z_c, "omega": omega,
+            "friction": (float(mtheta[1]), float(mtheta[2])), "rotational_friction": (float(theta[3]), float(theta[4])),
+            "condition": float(np.linalg.cond(phi / np.linalg.norm(phi, axis=0)))}
+
+
+def oracle_errors(traj, last_third: bool = True) -> dict:
+    """The oracle on a simulated Trajectory's measured signals, scored against its truth."""
+    from .sim.platform import measured_forces
+    m = traj.measured
+    fit = centralized_fit(traj.t, m["v_i"], measured_forces(traj), m["p_i"])
+    sc = traj.scenario
+    n = len(traj.t)
+    tail = slice(2 * n // 3 if last_third else 0, n)
+    zc_err = np.linalg.norm(fit["z_c"][tail] - traj.z_c[tail], axis=1)
+    return {"mass": abs(fit["mass"] / sc.mass - 1.0), "inertia": abs(fit["inertia"] / sc.inertia - 1.0),
+            "z_c": float(math.sqrt(np.mean(zc_err ** 2)))}

@@ -1,0 +1,78 @@
+"""One family member through the in-process network (lockstep semantics) and the oracle, scored.
+
+Errors are relative for m and J and in metres for z_C, so that an estimate of zero (or of the
+initial guess) fails. A number published NaN counts as not ready, never as right.
+"""
+import math
+from dataclasses import asdict
+
+import numpy as np
+
+from ..core.graph import Graph
+from ..core.messages import CONVERGED_INERTIA, CONVERGED_MASS, CONVERGED_Z_C
+from ..core.network import NetworkRunner
+from ..core.params import EstimatorParams
+from ..oracle import oracle_errors
+from .inputs import agent_samples
+from .platform import PlatformSimulator
+from .scenario import Scenario
+
+# (mass, inertia, z_C) targets per noise class: noise-free 1 %, 1 %, 5 mm; lab 5 %, 5 %, 2 cm.
+TARGETS = {"none": (0.01, 0.01, 0.005), "lab": (0.05, 0.05, 0.02), "heavy": (0.05, 0.05, 0.02)}
+WRONG = (0.05, 0.05, 0.02)          # a converged flag on an error above this is a false claim
+DIVERGED = 0.5                      # relative (m, J) error, or |z_C| error / max(|z_C|, 5 cm)
+
+
+def judge(sc: Scenario, **params) -> dict:
+    traj = PlatformSimulator(sc).run()
+    n = sc.num_turrets
+    graph = Graph.build(range(1, n + 1), sc.edges)
+    net = NetworkRunner(graph, EstimatorParams(num_agents=n, sample_time=1.0 / sc.rate_hz, **params))
+    N = len(traj.t)
+    mass = np.full((N, n), math.nan)
+    inertia = np.full((N, n), math.nan)
+    z_c = np.full((N, n, 2), math.nan)
+    conv = np.zeros((N, n), dtype=np.int64)
+    for k, sample in enumerate(agent_samples(traj)):
+        for a, e in net.step(sample).items():
+            mass[k, a - 1], inertia[k, a - 1], z_c[k, a - 1], conv[k, a - 1] = e.mass, e.inertia, e.z_c, e.converged
+    errors = {"mass": np.abs(mass / sc.mass - 1.0), "inertia": np.abs(inertia / sc.inertia - 1.0),
+              "z_c": np.linalg.norm(z_c - traj.z_c[:, None, :], axis=2)}
+    bits = {"mass": CONVERGED_MASS, "inertia": CONVERGED_INERTIA, "z_c": CONVERGED_Z_C}
+    tail = slice(2 * N // 3, N)
+    out = {"name": sc.name, "seed": sc.seed, "n": n, "rate_hz": sc.rate_hz, "graph": sc.graph_kind,
+           "noise": sc.noise_class, "friction": sc.friction.label, "operator": sc.operator.style,
+           "mass_kg": sc.mass, "com_offset_m": sc.com_offset, "oracle": oracle_errors(traj)}
+    target = TARGETS[sc.noise_class]
+    for q, (err, tgt, wrong) in zip(("mass", "inertia", "z_c"), zip(errors.values(), target, WRONG)):
+        t_err = err[tail]
+        rms = np.sqrt(np.nanmean(t_err ** 2, axis=0)) if np.isfinite(t_err).any() else np.full(n, math.nan)
+        flagged = (conv & bits[q]) != 0
+        scale = 1.0 if q != "z_c" else max(sc.com_offset, 0.05)
+        inside = np.isfinite(err) & (err <= tgt)
+        out[q] = {
+            "rms_last_third": float(np.max(rms)) if np.all(np.isfinite(rms)) else math.nan,   # worst agent
+            "max_last_third": float(np.nanmax(t_err)) if np.isfinite(t_err).any() else math.nan,
+            "final": float(np.max(err[-1])),
+            "ready_last_third": float(np.mean(np.isfinite(t_err))),
+            "converged_last_third": float(np.mean(flagged[tail])),
+            "converged_wrong": int(np.sum(flagged & ~(err <= wrong))),
+            "diverged": bool(np.nanmax(t_err, initial=0.0) / scale > DIVERGED),
+            "settle_s": _settle_time(inside, traj.t),
+            "within_target": bool(np.all(np.isfinite(rms)) and np.max(rms) <= tgt),
+        }
+    return out
+
+
+def _settle_time(inside: np.ndarray, t: np.ndarray) -> float:
+    """First time after which every agent stays inside the target to the end (NaN: never)."""
+    worst = math.nan
+    ok_all = inside.all(axis=1)
+    outside = np.nonzero(~ok_all)[0]
+    if not ok_all[-1]:
+        return worst
+    return float(t[outside[-1] + 1] if outside.size else t[0])
+
+
+def describe(sc: Scenario) -> dict:
+    return asdict(sc)

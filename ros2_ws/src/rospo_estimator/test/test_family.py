@@ -1,0 +1,83 @@
+"""The randomized family of experiments, the centralized oracle, and the estimator judged on both."""
+import ast
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from rospo_estimator.oracle import oracle_errors
+from rospo_estimator.sim.generator import FRICTION_CLASSES, GRAPH_KINDS, NOISE_CLASSES, scenario
+from rospo_estimator.sim.judge import judge
+from rospo_estimator.sim.operator import Reference
+from rospo_estimator.sim.platform import PlatformSimulator
+from rospo_estimator.sim.scenario import OPERATOR_STYLES, SCENARIOS
+
+SIM = Path(__file__).resolve().parents[1] / "rospo_estimator" / "sim"
+
+
+def test_the_simulator_shares_no_code_with_the_estimator_model():
+    """No inverse crime: the simulator's physics imports nothing of the estimator's core."""
+    for path in SIM.glob("*.py"):
+        if path.name in ("inputs.py", "judge.py"):       # adapters: measurements in, scores out
+            continue
+        tree = ast.parse(path.read_text())
+        for node in ast.walk(tree):
+            if isinstance(node, ast.ImportFrom) and node.module:
+                assert "core" not in node.module.split("."), f"{path.name} imports {node.module}"
+
+
+def test_family_members_are_reproducible_and_cover_every_class():
+    assert scenario(7) == scenario(7)
+    assert scenario(7) != scenario(8)
+    members = [scenario(s) for s in range(300)]
+    assert {m.noise_class for m in members} == set(NOISE_CLASSES)
+    assert {m.friction.translation.law for m in members} == set(FRICTION_CLASSES)
+    assert {m.graph_kind for m in members} == set(GRAPH_KINDS)
+    assert {m.operator.style for m in members} == set(OPERATOR_STYLES)
+    assert min(m.num_turrets for m in members) == 3 and max(m.num_turrets for m in members) == 12
+    assert max(m.com_offset for m in members) > 0.3 and min(m.mass for m in members) < 2 < 40 < max(m.mass for m in members)
+    assert {m.rate_hz for m in members} >= {50.0, 500.0}
+
+
+@pytest.mark.parametrize("style", OPERATOR_STYLES)
+def test_operator_keeps_omega_one_signed_then_swings_and_its_derivative_is_consistent(style):
+    sc = scenario(3).with_(operator=scenario(3).operator.__class__(style=style, spin_until=20.0, seed=3))
+    ref = Reference(sc.operator, 90.0)
+    t = np.arange(0.0, 90.0, 0.01)
+    om = np.array([ref(x)[2] for x in t])
+    dom = np.array([ref(x)[3] for x in t])
+    assert om[t < 20.0].min() > 0.0 and om[t > 25.0].min() < 0.0
+    integral = om[0] + np.concatenate([[0.0], np.cumsum(0.5 * (dom[1:] + dom[:-1]) * np.diff(t))])
+    assert np.max(np.abs(integral - om)) < 1e-3            # continuous, and dom is its derivative
+
+
+def test_the_simulated_load_obeys_its_laws_of_motion():
+    """Rigid body: every contact velocity is v_C + omega Q (p_i - p_C); without friction the
+    net force is m dv_C/dt (the forces are held over each sample)."""
+    sc = scenario(11, noise="none", friction="none", duration=10.0)
+    traj = PlatformSimulator(sc).run()
+    r = traj.p_i - traj.p_c[:, None, :]
+    rigid = traj.v_c[:, None, :] + traj.omega[:, None, None] * np.stack([-r[..., 1], r[..., 0]], -1)
+    assert np.max(np.abs(rigid - traj.v_i)) < 1e-9
+    dv = np.diff(traj.v_c, axis=0) * sc.rate_hz
+    assert np.max(np.abs(sc.mass * dv - traj.f_i[:-1].sum(axis=1))) < 1e-6 * sc.mass
+
+
+def test_the_oracle_recovers_the_load_from_exact_signals():
+    traj = PlatformSimulator(SCENARIOS["rospo_payload"].with_(noise=SCENARIOS["rospo_ideal"].noise)).run()
+    err = oracle_errors(traj)
+    assert err["mass"] < 0.01 and err["inertia"] < 0.01 and err["z_c"] < 0.002
+
+
+@pytest.mark.parametrize("seed, noise", [(14, "none"), (4, "none"), (13, "lab"), (18, "lab")])
+def test_family_members_meet_the_targets_and_never_claim_a_wrong_convergence(seed, noise):
+    """Unseen loads (not the ones the defaults were chosen on), scored against their size:
+    an estimate of zero, or of a typical load, fails every check here."""
+    scores = judge(scenario(seed, noise=noise, rate_hz=100.0))
+    target = {"none": (0.01, 0.01, 0.005), "lab": (0.05, 0.05, 0.02)}[noise]
+    for q, tol in zip(("mass", "inertia", "z_c"), target):
+        assert scores[q]["rms_last_third"] < tol, (q, scores[q], scores["oracle"])
+        assert scores[q]["converged_wrong"] == 0, (q, scores[q])
+        assert scores[q]["ready_last_third"] == 1.0
+    assert scores["z_c"]["rms_last_third"] < 0.2 * scores["com_offset_m"]        # zero would give 100 %

@@ -1,0 +1,126 @@
+"""Stages 9 and 11 as least squares, on exact rigid-body data and on invariants of the fit."""
+import math
+import random
+
+import numpy as np
+import pytest
+
+from rospo_estimator.core.least_squares import NestedLeastSquares
+from rospo_estimator.core.mass_fit import MassFit
+from rospo_estimator.core.rotation_fit import RotationFit
+
+TS = 0.01
+J, C = 0.6, (0.05, -0.03)         # inertia, z_C in the body frame
+
+
+def rotating_load(seconds, viscous=0.0, coulomb=0.0, noise=0.0, seed=1):
+    """(omega, body frame, net force, eta) per sample of a load under a rich torque, integrated
+    finely; forces held over each sample. Friction uses a hard sign, not the fit's tanh."""
+    rng = random.Random(seed)
+    omega, yaw = 0.5, 0.3
+    out = []
+    for k in range(int(seconds / TS)):
+        t = k * TS
+        f = (3.0 * math.sin(0.7 * t), 2.4 * math.cos(0.45 * t + 1.0))
+        eta = 0.3 * math.sin(0.9 * t) + 0.1 * math.sin(2.3 * t) - 0.5 * (omega - 0.6 * math.cos(0.2 * t))
+        frame = (math.cos(yaw), math.sin(yaw))
+        out.append((omega + rng.gauss(0, noise), frame, f, eta))
+        for _ in range(20):
+            c, s = math.cos(yaw), math.sin(yaw)
+            zc = (c * C[0] - s * C[1], s * C[0] + c * C[1])
+            torque = eta + zc[0] * f[1] - zc[1] * f[0] - viscous * omega - coulomb * max(-1, min(1, omega / 1e-3))
+            omega += TS / 20 * torque / J
+            yaw += TS / 20 * omega
+    return out
+
+
+def fit_rotation(data, friction="auto"):
+    fit = RotationFit(TS, 150, 2, math.inf, friction)
+    prev = data[0]
+    for omega, frame, f, eta in data:
+        fit.step(omega, frame, prev[2], prev[3])       # forces of the sample that ends at omega
+        prev = (omega, frame, f, eta)
+    return fit
+
+
+def test_rotation_fit_is_exact_on_exact_data_and_finds_no_friction():
+    fit = fit_rotation(rotating_load(120))
+    assert fit.inertia == pytest.approx(J, rel=2e-4)
+    assert math.dist(fit.com_offset((1.0, 0.0)), C) < 1e-4
+    # Friction absent: no Coulomb term, and at most a viscous one at the discretization's level.
+    assert fit.fit.columns <= 4 and abs(fit.friction[0]) < 1e-4 and fit.friction[1] == 0.0
+    assert fit.inertia_std < 0.005 * J
+
+
+def test_rotation_fit_finds_friction_only_where_there_is_some():
+    fit = fit_rotation(rotating_load(120, viscous=0.2, coulomb=0.03))
+    assert fit.fit.columns == 5
+    assert fit.inertia == pytest.approx(J, rel=0.02)
+    assert fit.friction[0] == pytest.approx(0.2, rel=0.15)
+    plain = fit_rotation(rotating_load(120, viscous=0.2, coulomb=0.03), friction="none")
+    assert abs(plain.inertia / J - 1) > 5 * abs(fit.inertia / J - 1)
+
+
+def test_rotation_uncertainty_covers_the_error_under_noise():
+    """Over seeds, the published one-sigma band holds the truth about as often as it should."""
+    inside = 0
+    for seed in range(8):
+        fit = fit_rotation(rotating_load(90, noise=0.01, seed=seed))
+        inside += abs(fit.inertia - J) <= 2.0 * fit.inertia_std
+        assert fit.inertia_std > 0.0
+    assert inside >= 6
+
+
+def test_mass_fit_with_friction_and_without():
+    m, beta, fc = 5.35, 1.5, 0.4
+    for friction in (0.0, 1.0):
+        est = MassFit(TS, 300, 2, math.inf, "auto")
+        v = [0.1, 0.0]
+        for k in range(9000):
+            t = k * TS
+            f = (2.0 * math.sin(0.7 * t) + 1.0, 1.5 * math.cos(0.5 * t))
+            est.step(tuple(v), f)
+            for _ in range(10):
+                speed = math.hypot(*v)
+                sg = min(1.0, speed / 1e-3) / speed if speed else 0.0
+                for i in (0, 1):
+                    v[i] += TS / 10 * (f[i] - friction * (beta * v[i] + fc * sg * v[i])) / m
+        assert est.mass == pytest.approx(m, rel=0.01)
+        if friction:
+            assert est.fit.columns >= 2 and est.friction[0] == pytest.approx(beta, rel=0.1)
+        else:
+            assert est.fit.columns == 1 and est.friction == (0.0, 0.0)
+
+
+def test_no_fit_without_excitation():
+    """A load that does not move identifies nothing: no number, rather than a wrong one."""
+    est = MassFit(TS, 100, 2, math.inf)
+    rot = RotationFit(TS, 100, 2, math.inf)
+    for _ in range(2000):
+        est.step((0.2, 0.0), (0.0, 0.0))
+        rot.step(0.0, (1.0, 0.0), (0.0, 0.0), 0.0)
+    assert est.fit is None or est.fit.excitation < 1e-3 or not est.mass_std < 0.1 * abs(est.mass)
+    assert rot.fit is None or rot.fit.excitation < 1e-3
+
+
+def test_nested_least_squares_selects_the_smallest_sufficient_model():
+    rng = np.random.default_rng(3)
+    x = rng.normal(size=(4000, 3))
+    for truth, expect in (((2.0, 0.0, 0.0), 1), ((2.0, 0.5, 0.0), 2), ((2.0, 0.5, -0.3), 3)):
+        ls = NestedLeastSquares(3, (1, 2, 3), math.inf, rows_per_window=1)
+        y = x @ np.array(truth) + rng.normal(scale=0.05, size=len(x))
+        for chunk in range(0, len(x), 100):
+            ls.add(x[chunk:chunk + 100], y[chunk:chunk + 100])
+        fit = ls.solve()
+        assert fit.columns == expect
+        assert np.allclose(fit.theta, truth, atol=0.01)
+
+
+def test_forgetting_follows_a_change():
+    rng = np.random.default_rng(4)
+    ls = NestedLeastSquares(1, (1,), memory_rows=200, rows_per_window=1)
+    for slope in (1.0, 3.0):
+        for _ in range(30):
+            x = rng.normal(size=(50, 1))
+            ls.add(x, slope * x[:, 0])
+    assert ls.solve().theta[0] == pytest.approx(3.0, rel=1e-3)
