@@ -34,7 +34,7 @@ def offline_estimates(exp, **params):
 
 
 def test_lockstep_playback_equals_the_in_process_network_to_the_last_bit(tmp_path):
-    exp = experiment("rospo_ideal", 35.0)
+    exp = experiment("rospo_ideal", 50.0)
     bag, platform, graph = files(exp)
     # A params file with one non-default value: the agents must read it, or nothing matches.
     params = tmp_path / "estimator.yaml"

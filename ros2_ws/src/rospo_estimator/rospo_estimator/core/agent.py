@@ -65,6 +65,7 @@ class AgentEstimator:
         self._frame_edge: int | None = None   # the neighbour whose edge direction is the body frame
         self._frame = (1.0, 0.0)
         self._frame_stamp = 0
+        self._anchors: dict[str, tuple[int, tuple[float, ...]]] = {}   # quantity -> (since, value)
         self.omega = NAN
         self._raw = [0.0] * len(_AGREED)     # own outputs fed to the agreement average
         self._centroid_mean = (0.0, 0.0)      # network mean of the centroid states, last step
@@ -151,6 +152,7 @@ class AgentEstimator:
         kinematics = self._kinematics_settled(stamp)
         own = self._step_dynamics(stamp, omega, z_i, measurement.velocity, total_force, total_torque)
         fit = self._agreed(mean, own)
+        fit["converged"] = self._held(stamp, fit["converged"], {**fit, "body_com": own.get("body_com", NAN2)})
         inertia, z_c, mass = fit["inertia"], fit["z_c"], fit["mass"]
         v_c = self._com_velocity(omega, z_i, z_c, measurement.velocity)
 
@@ -292,7 +294,8 @@ class AgentEstimator:
             self.mass.gap()           # v_C is not known: the mass windows must not span this
             return out
         z_c = rotate(rot.com_offset(frame), omega * p.sample_time)
-        out.update(inertia=inertia, inertia_std=inertia_std, z_c=z_c, z_c_std=com_std, identified=IDENTIFIED_ROTATION)
+        out.update(inertia=inertia, inertia_std=inertia_std, z_c=z_c, z_c_std=com_std, identified=IDENTIFIED_ROTATION,
+                   body_com=rot.body_com)
         # Stage 11 on v_C of this sample (stage 10) and the net force held since the last one.
         self.mass.step(self._com_velocity(omega, z_i, z_c, velocity), self._wrench_history[-2][0])
         mfit = self.mass.fit
@@ -310,6 +313,7 @@ class AgentEstimator:
         return (velocity[0] + omega * ry, velocity[1] - omega * rx)
 
     def _converged(self, fit: dict) -> int:
+        """Bits of the quantities whose uncertainty is within the converged bound."""
         p = self.params
         bits = 0
         if fit["inertia_std"] <= p.converged_relative_std * fit["inertia"]:
@@ -318,6 +322,25 @@ class AgentEstimator:
             bits |= CONVERGED_Z_C
         if fit["mass_std"] <= p.converged_relative_std * fit["mass"]:
             bits |= CONVERGED_MASS
+        return bits
+
+    def _held(self, stamp: int, bits: int, fit: dict) -> int:
+        """Keep a bit only while its quantity has stayed within its bound of one value for
+        converged_hold seconds (z_C in the body frame, where it does not turn)."""
+        p = self.params
+        hold = p.converged_hold * 1e9
+        checks = ((CONVERGED_INERTIA, "inertia", (fit["inertia"],), p.converged_relative_std * fit["inertia"]),
+                  (CONVERGED_MASS, "mass", (fit["mass"],), p.converged_relative_std * fit["mass"]),
+                  (CONVERGED_Z_C, "z_c", fit.get("body_com", NAN2), p.converged_com_std))
+        for bit, name, value, bound in checks:
+            anchor = self._anchors.get(name)
+            if not bits & bit:
+                self._anchors.pop(name, None)
+                continue
+            if anchor is None or math.dist(anchor[1], value) > bound:
+                self._anchors[name] = anchor = (stamp, value)
+            if stamp - anchor[0] < hold:
+                bits &= ~bit
         return bits
 
     def _agreed(self, mean, own: dict) -> dict:

@@ -60,6 +60,9 @@ class EstimatorParams:
     publish_com_std: float = 0.05
     converged_relative_std: float = 0.015
     converged_com_std: float = 0.006
+    # ... and only once it has also stayed within those bounds (of m, J, and of z_C in the body
+    # frame) for this long, s: an uncertainty taken from the residuals cannot see every bias.
+    converged_hold: float = 5.0
     # Smallest eigenvalue of a fit's normalized information matrix below which the data do not
     # identify the load (its columns are nearly collinear: no excitation).
     min_excitation: float = 1e-3

@@ -76,8 +76,15 @@ class RotationFit:
         """z_C = p_G - p_C in the world, for the body frame `frame` (unit vector)."""
         if self.fit is None:
             return (math.nan, math.nan)
-        cx, cy = self.fit.theta[1], self.fit.theta[2]
+        cx, cy = self.body_com
         return (frame[0] * cx - frame[1] * cy, frame[1] * cx + frame[0] * cy)
+
+    @property
+    def body_com(self) -> tuple[float, float]:
+        """z_C in the robot's body frame: constant for a rigid load."""
+        if self.fit is None:
+            return (math.nan, math.nan)
+        return (float(self.fit.theta[1]), float(self.fit.theta[2]))
 
     @property
     def com_std(self) -> float:
