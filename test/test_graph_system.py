@@ -48,14 +48,14 @@ def test_lockstep_playback_equals_the_in_process_network_to_the_last_bit(tmp_pat
     assert repr(dataclasses.astuple(reference[1][-1])) != repr(dataclasses.astuple(offline_estimates(exp)[1][-1]))
     assert sorted(played) == sorted(reference)
     for agent, rows in reference.items():
-        assert len(played[agent]) == len(rows) == 3501
+        assert len(played[agent]) == len(rows) == 5001
         for ours, theirs in zip(played[agent], rows):
             # repr compares floats bit for bit and NaN equal to NaN
             assert repr(dataclasses.astuple(ours)) == repr(dataclasses.astuple(theirs))
     # every stage ran in this run, so the equality covers all of them
     assert reference[1][-1].stages_ready == 0b11111111111
     metrics = json.loads((tmp_path / "run" / "metrics.json").read_text())
-    assert metrics["mode"] == "lockstep" and metrics["samples_sent"] == 3501
+    assert metrics["mode"] == "lockstep" and metrics["samples_sent"] == 5001
     # `evaluate` of the recorded run gives the metrics `play` wrote
     again = rospo("evaluate", bag, "--platform", platform, "--graph", graph, tmp_path / "run",
                   "--out", tmp_path / "again", "--no-plots")
