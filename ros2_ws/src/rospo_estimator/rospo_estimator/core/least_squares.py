@@ -29,7 +29,7 @@ class Fit:
 class NestedLeastSquares:
     def __init__(self, dimension: int, models: tuple[int, ...], memory_rows: float,
                  rows_per_window: float, f_critical: float = 10.0, ridge: float = 1e-6,
-                 min_gain: float = 0.05):
+                 min_gain: float = 0.05, batch: int = 1):
         """memory_rows: time constant of the forgetting, in rows (inf: none). rows_per_window:
         how many consecutive rows share most of their data (overlapping windows), which the
         covariance and the selection test must not count as independent."""
@@ -42,10 +42,25 @@ class NestedLeastSquares:
         self.f_critical = f_critical
         self.ridge = ridge
         self.min_gain = min_gain
+        self.batch = max(1, batch)
+        self._pending_phi: list = []
+        self._pending_y: list = []
         self.a = np.zeros((dimension, dimension))
         self.b = np.zeros(dimension)
         self.yy = 0.0
         self.count = 0.0
+
+    def queue(self, rows, ys) -> "Fit | None | bool":
+        """Hold rows until `batch` of them are in, then add them in one update and solve.
+        Returns the new Fit (or None if nothing is identified yet) after a solve, else False."""
+        self._pending_phi.extend(rows)
+        self._pending_y.extend(ys)
+        if len(self._pending_y) < self.batch:
+            return False
+        self.add(np.array(self._pending_phi), np.array(self._pending_y))
+        self._pending_phi.clear()
+        self._pending_y.clear()
+        return self.solve()
 
     def add(self, phi: np.ndarray, y: np.ndarray) -> None:
         """Rows phi (k, p) and observations y (k,), oldest first."""

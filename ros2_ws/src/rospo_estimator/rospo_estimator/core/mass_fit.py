@@ -8,7 +8,6 @@ wheel friction. Friction columns enter only when the data call for them (`least_
 """
 import math
 
-import numpy as np
 
 from .friction import SPEED_EPS, smooth_sign
 from .least_squares import Fit, NestedLeastSquares
@@ -25,11 +24,9 @@ class MassFit:
         # Two rows (x and y) per window.
         self.ls = NestedLeastSquares(3, MODELS[friction],
                                      memory_rows=2 * memory / (sample_time * stride),
-                                     rows_per_window=2 * window_samples / stride, f_critical=f_critical)
+                                     rows_per_window=2 * window_samples / stride, f_critical=f_critical,
+                                     batch=2 * solve_every)
         self.window = WindowedIntegrals(6, window_samples, stride)
-        self.solve_every = solve_every
-        self._rows: list = []
-        self._ys: list = []
         self._last = None
         self.fit: Fit | None = None
 
@@ -54,13 +51,9 @@ class MassFit:
         if row is None:
             return
         (dvx, dvy), (fx, fy, wx, wy, sx, sy) = row
-        self._rows += ((dvx, wx, sx), (dvy, wy, sy))
-        self._ys += (fx, fy)
-        if len(self._rows) >= 2 * self.solve_every:
-            self.ls.add(np.array(self._rows), np.array(self._ys))
-            self._rows.clear()
-            self._ys.clear()
-            self.fit = self.ls.solve()
+        fit = self.ls.queue(((dvx, wx, sx), (dvy, wy, sy)), (fx, fy))      # two rows (x and y) per window
+        if fit is not False:
+            self.fit = fit
 
     @property
     def mass(self) -> float:

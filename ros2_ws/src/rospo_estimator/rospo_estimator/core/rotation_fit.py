@@ -26,11 +26,9 @@ class RotationFit:
         self.ts = sample_time
         self.ls = NestedLeastSquares(5, MODELS[friction],
                                      memory_rows=memory / (sample_time * stride),
-                                     rows_per_window=window_samples / stride, f_critical=f_critical)
+                                     rows_per_window=window_samples / stride, f_critical=f_critical,
+                                     batch=solve_every)
         self.window = WindowedIntegrals(5, window_samples, stride)
-        self.solve_every = solve_every
-        self._rows: list = []
-        self._ys: list = []
         self._last = None                          # (omega, u, s(omega)) at the previous sample
         self.fit: Fit | None = None
 
@@ -55,13 +53,9 @@ class RotationFit:
         if row is None:
             return
         (d_omega,), (g1, g2, w, sg, eta) = row
-        self._rows.append((d_omega, -g1, -g2, w, sg))
-        self._ys.append(eta)
-        if len(self._rows) >= self.solve_every:
-            self.ls.add(np.array(self._rows), np.array(self._ys))
-            self._rows.clear()
-            self._ys.clear()
-            self.fit = self.ls.solve()
+        fit = self.ls.queue(((d_omega, -g1, -g2, w, sg),), (eta,))
+        if fit is not False:
+            self.fit = fit
 
     # -- results ------------------------------------------------------------------------------
     @property

@@ -9,8 +9,7 @@ import math
 import random
 
 from .friction_laws import FrictionLaw
-from .scenario import (OPERATOR_STYLES, ROSPO_TURRETS, THRUST_COEFFICIENT, Friction, Noise, Operator,
-                       Scenario)
+from .scenario import OPERATOR_STYLES, THRUST_COEFFICIENT, Friction, Noise, Operator, Scenario
 
 RATES_HZ = (50.0, 100.0, 200.0, 250.0, 500.0)
 GRAPH_KINDS = ("path", "ring", "star", "random")
@@ -130,7 +129,3 @@ def scenario(seed: int, noise: str | None = None, friction: str | None = None, d
 
 def family(count: int, first_seed: int = 1000, **kwargs) -> list[Scenario]:
     return [scenario(first_seed + k, **kwargs) for k in range(count)]
-
-
-# The bundled ROSPO scenarios are members too: the same laws, ROSPO's geometry.
-assert len(ROSPO_TURRETS) == 4

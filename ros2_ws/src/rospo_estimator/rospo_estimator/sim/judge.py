@@ -4,7 +4,6 @@ Errors are relative for m and J and in metres for z_C, so that an estimate of ze
 initial guess) fails. A number published NaN counts as not ready, never as right.
 """
 import math
-from dataclasses import asdict
 
 import numpy as np
 
@@ -66,13 +65,8 @@ def judge(sc: Scenario, **params) -> dict:
 
 def _settle_time(inside: np.ndarray, t: np.ndarray) -> float:
     """First time after which every agent stays inside the target to the end (NaN: never)."""
-    worst = math.nan
     ok_all = inside.all(axis=1)
-    outside = np.nonzero(~ok_all)[0]
     if not ok_all[-1]:
-        return worst
+        return math.nan
+    outside = np.nonzero(~ok_all)[0]
     return float(t[outside[-1] + 1] if outside.size else t[0])
-
-
-def describe(sc: Scenario) -> dict:
-    return asdict(sc)
