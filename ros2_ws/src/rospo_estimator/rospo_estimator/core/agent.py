@@ -66,6 +66,7 @@ class AgentEstimator:
         self._frame = (1.0, 0.0)
         self._frame_stamp = 0
         self._anchors: dict[str, tuple[int, tuple[float, ...]]] = {}   # quantity -> (since, value)
+        self._own = _OwnFits()
         self.omega = NAN
         self._raw = [0.0] * len(_AGREED)     # own outputs fed to the agreement average
         self._centroid_mean = (0.0, 0.0)      # network mean of the centroid states, last step
@@ -150,10 +151,13 @@ class AgentEstimator:
         total_force = (n * mean[0], n * mean[1])          # f~ = n f_mean (n known, as the thesis)
         total_torque = n * mean[2]
         kinematics = self._kinematics_settled(stamp)
-        own = self._step_dynamics(stamp, omega, z_i, measurement.velocity, total_force, total_torque)
-        fit = self._agreed(mean, own)
-        fit["converged"] = self._held(stamp, fit["converged"], {**fit, "body_com": own.get("body_com", NAN2)})
-        inertia, z_c, mass = fit["inertia"], fit["z_c"], fit["mass"]
+        z_c = self._step_dynamics(stamp, omega, z_i, measurement.velocity, total_force, total_torque)
+        inertia, inertia_std, mass, mass_std, converged = self._agreed(mean)
+        if math.isnan(inertia):
+            z_c = NAN2
+        converged = self._held(stamp, converged, inertia, mass)
+        own = self._own
+        z_c_std = own.com_std if not math.isnan(z_c[0]) else NAN
         v_c = self._com_velocity(omega, z_i, z_c, measurement.velocity)
 
         ready = STAGE_MEAN_FORCE
@@ -167,7 +171,6 @@ class AgentEstimator:
             ready |= STAGE_INERTIA_COM | STAGE_COM_VELOCITY
         if not math.isnan(mass):
             ready |= STAGE_MASS
-        converged = fit["converged"]
         if kinematics:
             converged |= CONVERGED_Z_I
             if rates:
@@ -180,9 +183,9 @@ class AgentEstimator:
             z_i=z_i if kinematics else NAN2, z_c=z_c, omega=self.omega, v_c=v_c,
             stages_ready=ready, rejected_samples=self.rejected_samples,
             rejected_messages=self.rejected_messages,
-            mass_std=fit["mass_std"], inertia_std=fit["inertia_std"], z_c_std=fit["z_c_std"],
-            converged=converged, identified=own["identified"],
-            friction=own["friction"], rotational_friction=own["rotational_friction"])
+            mass_std=mass_std, inertia_std=inertia_std, z_c_std=z_c_std,
+            converged=converged, identified=own.identified,
+            friction=own.friction, rotational_friction=own.rotational_friction)
         message = self._message(k, stamp, measurement.velocity)
         self._sent = message
         self._sent_history.append(message)
@@ -266,15 +269,13 @@ class AgentEstimator:
             self._frame = rotate(self._frame, omega * self.params.sample_time)
         return self._frame
 
-    def _step_dynamics(self, stamp: int, omega: float, z_i, velocity, total_force, total_torque) -> dict:
-        """Stages 9 and 11, this robot's own fits; what it can vouch for, NaN elsewhere."""
+    def _step_dynamics(self, stamp: int, omega: float, z_i, velocity, total_force, total_torque):
+        """Stages 9 and 11, this robot's own fits; returns its z_C, NaN until it can vouch for it."""
         p = self.params
         self._wrench_history.append((total_force, total_torque))
-        out = {"inertia": NAN, "inertia_std": NAN, "z_c": NAN2, "z_c_std": NAN, "mass": NAN, "mass_std": NAN,
-               "identified": 0, "friction": NAN2, "rotational_friction": NAN2}
         if self.rotation is None:
             if self._kinematics_since is None or stamp - self._kinematics_since < p.fit_delay * 1e9:
-                return out
+                return NAN2
             self.rotation = RotationFit(*self._fit_args)
             self._frame_edge = min(self.edges)
         # The rate and the frame describe sample k-1 (stage 6 pairs with neighbours' k-1) and
@@ -284,27 +285,25 @@ class AgentEstimator:
         held_force, held_torque = self._wrench_history[0]
         rot = self.rotation
         rot.step(omega, frame, held_force, held_torque)
-        fit = rot.fit
-        if fit is None:
-            return out
-        out["rotational_friction"] = rot.friction
-        inertia, inertia_std, com_std = rot.inertia, rot.inertia_std, rot.com_std
-        if not (fit.excitation >= p.min_excitation and inertia > 0.0 and inertia_std <= p.publish_relative_std * inertia
-                and com_std <= p.publish_com_std):
+        own = self._own
+        if rot.fit is not own.rotation_fit:
+            own.refresh_rotation(rot, p)
+            self._share(own)
+        if not own.rotation_ok:
             self.mass.gap()           # v_C is not known: the mass windows must not span this
-            return out
+            return NAN2
         z_c = rotate(rot.com_offset(frame), omega * p.sample_time)
-        out.update(inertia=inertia, inertia_std=inertia_std, z_c=z_c, z_c_std=com_std, identified=IDENTIFIED_ROTATION,
-                   body_com=rot.body_com)
         # Stage 11 on v_C of this sample (stage 10) and the net force held since the last one.
         self.mass.step(self._com_velocity(omega, z_i, z_c, velocity), self._wrench_history[-2][0])
-        mfit = self.mass.fit
-        if mfit is not None:
-            out["friction"] = self.mass.friction
-            mass, mass_std = self.mass.mass, self.mass.mass_std
-            if mfit.excitation >= p.min_excitation and mass > 0.0 and mass_std <= p.publish_relative_std * mass:
-                out.update(mass=mass, mass_std=mass_std, identified=IDENTIFIED_ROTATION | IDENTIFIED_TRANSLATION)
-        return out
+        if self.mass.fit is not own.mass_fit:
+            own.refresh_mass(self.mass, p)
+            self._share(own)
+        return z_c
+
+    def _share(self, own: "_OwnFits") -> None:
+        """What enters the agreement average: only what this robot vouches for (weight 0 else)."""
+        self._raw = (([1.0, own.inertia, own.inertia_std] if own.rotation_ok else [0.0] * 3)
+                     + ([1.0, own.mass, own.mass_std] if own.mass_ok else [0.0] * 3))
 
     @staticmethod
     def _com_velocity(omega: float, z_i, z_c, velocity):
@@ -312,26 +311,37 @@ class AgentEstimator:
         rx, ry = z_i[0] + z_c[0], z_i[1] + z_c[1]
         return (velocity[0] + omega * ry, velocity[1] - omega * rx)
 
-    def _converged(self, fit: dict) -> int:
-        """Bits of the quantities whose uncertainty is within the converged bound."""
-        p = self.params
-        bits = 0
-        if fit["inertia_std"] <= p.converged_relative_std * fit["inertia"]:
-            bits |= CONVERGED_INERTIA
-        if fit["z_c_std"] <= p.converged_com_std:
-            bits |= CONVERGED_Z_C
-        if fit["mass_std"] <= p.converged_relative_std * fit["mass"]:
-            bits |= CONVERGED_MASS
-        return bits
+    def _agreed(self, mean):
+        """(J, its std, m, its std, converged bits) to report: the network's average where
+        asked (agreement) and where this robot vouches for its own value, else its own.
+        Converged means converged by the robot's own uncertainty and by the team's."""
+        own = self._own
+        inertia, inertia_std, mass, mass_std = own.inertia, own.inertia_std, own.mass, own.mass_std
+        converged = own.converged
+        if self.params.agreement and (own.rotation_ok or own.mass_ok):
+            half = 0.5 / self.params.num_agents
+            aw, aj, ajs, amw, am, ams = mean[3:3 + len(_AGREED)]
+            if own.rotation_ok and aw > half:
+                inertia, inertia_std = aj / aw, ajs / aw
+            if own.mass_ok and amw > half:
+                mass, mass_std = am / amw, ams / amw
+            if inertia <= 0.0:         # a transient of the average: not physical, not published
+                inertia = inertia_std = NAN
+            if mass <= 0.0:
+                mass = mass_std = NAN
+            converged &= _converged_bits(self.params, inertia, inertia_std, own.com_std, mass, mass_std)
+        return inertia, inertia_std, mass, mass_std, converged
 
-    def _held(self, stamp: int, bits: int, fit: dict) -> int:
+    def _held(self, stamp: int, bits: int, inertia: float, mass: float) -> int:
         """Keep a bit only while its quantity has stayed within its bound of one value for
         converged_hold seconds (z_C in the body frame, where it does not turn)."""
+        if not bits and not self._anchors:
+            return 0
         p = self.params
         hold = p.converged_hold * 1e9
-        checks = ((CONVERGED_INERTIA, "inertia", (fit["inertia"],), p.converged_relative_std * fit["inertia"]),
-                  (CONVERGED_MASS, "mass", (fit["mass"],), p.converged_relative_std * fit["mass"]),
-                  (CONVERGED_Z_C, "z_c", fit.get("body_com", NAN2), p.converged_com_std))
+        checks = ((CONVERGED_INERTIA, "inertia", (inertia,), p.converged_relative_std * inertia),
+                  (CONVERGED_MASS, "mass", (mass,), p.converged_relative_std * mass),
+                  (CONVERGED_Z_C, "z_c", self._own.body_com, p.converged_com_std))
         for bit, name, value, bound in checks:
             anchor = self._anchors.get(name)
             if not bits & bit:
@@ -343,33 +353,6 @@ class AgentEstimator:
                 bits &= ~bit
         return bits
 
-    def _agreed(self, mean, own: dict) -> dict:
-        """Feed our own m and J to the agreement average; report the network's (if asked).
-
-        Only what a robot can vouch for enters the shared average (its weight is 0 otherwise),
-        and a robot reports the average only for what it can vouch for itself. Converged means
-        converged by the robot's own uncertainty and by the team's."""
-        rot_ok = not math.isnan(own["inertia"])
-        mass_ok = not math.isnan(own["mass"])
-        self._raw = [1.0, own["inertia"], own["inertia_std"]] if rot_ok else [0.0] * 3
-        self._raw += [1.0, own["mass"], own["mass_std"]] if mass_ok else [0.0] * 3
-        out = dict(own)
-        converged = self._converged(own)
-        if self.params.agreement:
-            n = self.params.num_agents
-            aw, aj, ajs, amw, am, ams = mean[3:3 + len(_AGREED)]
-            if rot_ok and aw > 0.5 / n:
-                out.update(inertia=aj / aw, inertia_std=ajs / aw)
-            if mass_ok and amw > 0.5 / n:
-                out.update(mass=am / amw, mass_std=ams / amw)
-            if out["inertia"] <= 0.0:      # a transient of the average: not physical, not published
-                out.update(inertia=NAN, inertia_std=NAN, z_c=NAN2, z_c_std=NAN)
-            if out["mass"] <= 0.0:
-                out.update(mass=NAN, mass_std=NAN)
-            converged &= self._converged(out)
-        out["converged"] = converged
-        return out
-
     def _message(self, k: int, stamp: int, velocity) -> ExchangeMessage:
         edge_z = []
         for j in self.neighbors:
@@ -379,3 +362,57 @@ class AgentEstimator:
             agent_id=self.agent_id, sample=k, stamp_ns=stamp, degree=len(self.neighbors),
             velocity=tuple(velocity), centroid=self.centroid.value, omega=self.omega,
             edge_ids=self.neighbors, edge_z=tuple(edge_z), flow=tuple(self.consensus.flow))
+
+
+def _converged_bits(p: EstimatorParams, inertia, inertia_std, com_std, mass, mass_std) -> int:
+    """Bits of the quantities whose uncertainty is within the converged bound."""
+    bits = 0
+    if inertia_std <= p.converged_relative_std * inertia:
+        bits |= CONVERGED_INERTIA
+    if com_std <= p.converged_com_std:
+        bits |= CONVERGED_Z_C
+    if mass_std <= p.converged_relative_std * mass:
+        bits |= CONVERGED_MASS
+    return bits
+
+
+class _OwnFits:
+    """What this robot's own fits vouch for, worked out again only when a fit is solved anew
+    (every fit_solve_period), not at every sample."""
+
+    def __init__(self):
+        self.rotation_fit = self.mass_fit = None        # the fits these values were taken from
+        self.rotation_ok = self.mass_ok = False
+        self.inertia = self.inertia_std = self.com_std = self.mass = self.mass_std = NAN
+        self.body_com = NAN2
+        self.friction = self.rotational_friction = NAN2
+        self.identified = self.converged = 0
+
+    def refresh_rotation(self, rot: RotationFit, p: EstimatorParams) -> None:
+        fit = self.rotation_fit = rot.fit
+        self.rotational_friction = rot.friction
+        inertia, inertia_std, com_std = rot.inertia, rot.inertia_std, rot.com_std
+        self.rotation_ok = (fit is not None and fit.excitation >= p.min_excitation and inertia > 0.0
+                            and inertia_std <= p.publish_relative_std * inertia and com_std <= p.publish_com_std)
+        if self.rotation_ok:
+            self.inertia, self.inertia_std, self.com_std, self.body_com = inertia, inertia_std, com_std, rot.body_com
+        else:
+            self.inertia = self.inertia_std = self.com_std = NAN
+            self.body_com = NAN2
+            self.mass_ok = False              # the mass rests on v_C, hence on z_C
+            self.mass = self.mass_std = NAN
+        self._bits(p)
+
+    def refresh_mass(self, est: MassFit, p: EstimatorParams) -> None:
+        fit = self.mass_fit = est.fit
+        self.friction = est.friction
+        mass, mass_std = est.mass, est.mass_std
+        self.mass_ok = (self.rotation_ok and fit is not None and fit.excitation >= p.min_excitation
+                        and mass > 0.0 and mass_std <= p.publish_relative_std * mass)
+        self.mass, self.mass_std = (mass, mass_std) if self.mass_ok else (NAN, NAN)
+        self._bits(p)
+
+    def _bits(self, p: EstimatorParams) -> None:
+        self.identified = ((IDENTIFIED_ROTATION if self.rotation_ok else 0)
+                           | (IDENTIFIED_TRANSLATION if self.mass_ok else 0))
+        self.converged = _converged_bits(p, self.inertia, self.inertia_std, self.com_std, self.mass, self.mass_std)

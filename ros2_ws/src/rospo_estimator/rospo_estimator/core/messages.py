@@ -97,10 +97,11 @@ IDENTIFIED_ROTATION = 1 << 0     # stage 9: J and z_C
 IDENTIFIED_TRANSLATION = 1 << 1  # stage 11: m
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class Estimate:
     """Robot i's estimate for one input sample; NaN where not estimated yet, or where the
-    estimator cannot vouch for the number (its uncertainty above the publishing bound)."""
+    estimator cannot vouch for the number (its uncertainty above the publishing bound).
+    Not frozen: a frozen dataclass of 19 fields costs 2 µs more to build, at every sample."""
     agent_id: int
     sample: int
     stamp_ns: int

@@ -31,6 +31,7 @@ class RotationFit:
         self.window = WindowedIntegrals(5, window_samples, stride)
         self._last = None                          # (omega, u, s(omega)) at the previous sample
         self.fit: Fit | None = None
+        self._com_std = math.nan
 
     def gap(self) -> None:
         self.window.reset()
@@ -56,6 +57,8 @@ class RotationFit:
         fit = self.ls.queue(((d_omega, -g1, -g2, w, sg),), (eta,))
         if fit is not False:
             self.fit = fit
+            self._com_std = (math.nan if fit is None else
+                             math.sqrt(max(0.0, float(np.linalg.eigvalsh(fit.covariance[1:3, 1:3])[-1]))))
 
     # -- results ------------------------------------------------------------------------------
     @property
@@ -83,9 +86,7 @@ class RotationFit:
     @property
     def com_std(self) -> float:
         """Radius of z_C's uncertainty: the larger principal standard deviation, m."""
-        if self.fit is None:
-            return math.nan
-        return math.sqrt(max(0.0, float(np.linalg.eigvalsh(self.fit.covariance[1:3, 1:3])[-1])))
+        return self._com_std
 
     @property
     def friction(self) -> tuple[float, float]:
