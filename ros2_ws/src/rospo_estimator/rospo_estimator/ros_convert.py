@@ -42,6 +42,7 @@ def exchange_to_ros(m: ExchangeMessage) -> Exchange:
     msg.edge_ids = list(m.edge_ids)
     msg.edge_z = list(m.edge_z)
     msg.flow = list(m.flow)
+    msg.team_age = m.team_age
     return msg
 
 
@@ -50,7 +51,8 @@ def exchange_from_ros(msg: Exchange) -> ExchangeMessage:
                            degree=msg.degree, velocity=(float(msg.velocity[0]), float(msg.velocity[1])),
                            centroid=(float(msg.centroid[0]), float(msg.centroid[1])), omega=msg.omega,
                            edge_ids=tuple(int(i) for i in msg.edge_ids),
-                           edge_z=tuple(float(v) for v in msg.edge_z), flow=tuple(float(v) for v in msg.flow))
+                           edge_z=tuple(float(v) for v in msg.edge_z), flow=tuple(float(v) for v in msg.flow),
+                           team_age=int(msg.team_age))
 
 
 def estimate_to_ros(e: Estimate) -> LoadEstimate:

@@ -64,7 +64,6 @@ class AgentEstimator:
         self._wrench_history: deque[tuple[tuple[float, float], float]] = deque(maxlen=max(2, p.fit_input_delay + 1))
         self._frame_edge: int | None = None   # the neighbour whose edge direction is the body frame
         self._frame = (1.0, 0.0)
-        self._frame_stamp = 0
         self._anchors: dict[str, tuple[int, tuple[float, ...]]] = {}   # quantity -> (since, value)
         self._own = _OwnFits()
         self.omega = NAN
@@ -82,6 +81,11 @@ class AgentEstimator:
         self._edge_stamp: dict[int, int] = {}
         self._sent: ExchangeMessage | None = None
         self._kinematics_since: int | None = None
+        self._own_age = 0                   # samples since our own z_i settled
+        self.team_age = 0                   # samples since every robot's did (see _kinematics_settled)
+        self._centroid_since: int | None = None
+        self._centroid_anchor: tuple[int, tuple[float, float]] | None = None
+        self._centroid_body: tuple[float, float] | None = None
 
     # -- inputs ---------------------------------------------------------------------------------
     def _accept_messages(self, inbox: Mapping[int, "ExchangeMessage | Sequence[ExchangeMessage]"]) -> None:
@@ -150,7 +154,7 @@ class AgentEstimator:
         n = self.params.num_agents
         total_force = (n * mean[0], n * mean[1])          # f~ = n f_mean (n known, as the thesis)
         total_torque = n * mean[2]
-        kinematics = self._kinematics_settled(stamp)
+        kinematics = self._kinematics_settled(stamp, omega, z_i)
         z_c = self._step_dynamics(stamp, omega, z_i, measurement.velocity, total_force, total_torque)
         inertia, inertia_std, mass, mass_std, converged = self._agreed(mean)
         if math.isnan(inertia):
@@ -250,23 +254,48 @@ class AgentEstimator:
         self._centroid_mean = (mean[-2], mean[-1])
         return mean
 
-    def _kinematics_settled(self, stamp: int) -> bool:
+    def _kinematics_settled(self, stamp: int, omega: float, z_i) -> bool:
+        """Whether our own edge lengths have settled. Also tracks when our z_i has settled (it
+        stayed within centroid_settle_tol of one value in the body frame for fit_delay s, low-passed: the
+        centroid consensus converges only after the lengths), and for how many samples every
+        robot's has: the torque term of stage 8 is only right once every robot's z_i is. That
+        count is min-flooded, min(own age, neighbours' counts + 1): the minimum over robots l of
+        age_l(k - d_l) + d_l, d_l the distance to l. An unsettled robot holds it at d_l at most,
+        the graph's diameter, far below the fit_delay samples it has to reach."""
+        p = self.params
         kinematics = bool(self.edges) and all(e.settled for e in self.edges.values())
-        if kinematics and self._kinematics_since is None:
+        if not kinematics:
+            return False
+        if self._kinematics_since is None:
             self._kinematics_since = stamp
-        return kinematics
-
-    def _body_frame(self, omega: float) -> tuple[float, float]:
-        """A unit vector turning with the load: the frame edge's direction (body-fixed, stage 2)
-        when that edge has stepped since last time, else the last one turned by omega*Ts."""
-        j = self._frame_edge
-        stamp = self._edge_stamp.get(j, 0)
-        direction = self.edges[j].direction
-        if stamp != self._frame_stamp and direction is not None:
-            self._frame_stamp = stamp
-            self._frame = direction
+            self._frame_edge = min(self.edges)
+            self._frame = self.edges[self._frame_edge].direction
+        frame = self._body_frame(stamp, omega)
+        if self._centroid_since is None:
+            # Low-passed over 0.5 s: live, late messages make z_i jitter by millimetres per step.
+            body = (frame[0] * z_i[0] + frame[1] * z_i[1], frame[0] * z_i[1] - frame[1] * z_i[0])
+            lp = self._centroid_body
+            a = min(1.0, p.sample_time / 0.5)
+            body = self._centroid_body = body if lp is None else (lp[0] + a * (body[0] - lp[0]), lp[1] + a * (body[1] - lp[1]))
+            anchor = self._centroid_anchor
+            if anchor is None or math.dist(anchor[1], body) > p.centroid_settle_tol:
+                self._centroid_anchor = anchor = (stamp, body)
+            if stamp - anchor[0] >= p.fit_delay * 1e9:
+                self._centroid_since = stamp
         else:
-            self._frame = rotate(self._frame, omega * self.params.sample_time)
+            self._own_age += 1
+            # Each neighbour still heard from, by its newest message: a late one only makes the
+            # count smaller; a silent one (dead) no longer holds the team back.
+            self.team_age = min([self._own_age, *(m.team_age + 1 for _, m in self._live(stamp))])
+        return True
+
+    def _body_frame(self, stamp: int, omega: float) -> tuple[float, float]:
+        """A unit vector turning with the load at the previous sample (the time the rate
+        describes): the frame edge's direction (body-fixed, stage 2), turned by omega over the
+        time between that edge's newest data and then (nothing in lockstep; live, messages lag)."""
+        direction = self.edges[self._frame_edge].direction
+        lag = (stamp - self.ts_ns - self._edge_stamp.get(self._frame_edge, stamp - self.ts_ns)) * 1e-9
+        self._frame = rotate(direction, omega * lag) if lag else direction
         return self._frame
 
     def _step_dynamics(self, stamp: int, omega: float, z_i, velocity, total_force, total_torque):
@@ -274,14 +303,13 @@ class AgentEstimator:
         p = self.params
         self._wrench_history.append((total_force, total_torque))
         if self.rotation is None:
-            if self._kinematics_since is None or stamp - self._kinematics_since < p.fit_delay * 1e9:
+            if self.team_age < p.samples(p.fit_delay):
                 return NAN2
             self.rotation = RotationFit(*self._fit_args)
-            self._frame_edge = min(self.edges)
         # The rate and the frame describe sample k-1 (stage 6 pairs with neighbours' k-1) and
         # forces act from one sample to the next, so the fit gets the wrench of fit_input_delay
         # samples back; z_C is turned forward by omega*Ts to sample k.
-        frame = self._body_frame(omega)
+        frame = self._frame
         held_force, held_torque = self._wrench_history[0]
         rot = self.rotation
         rot.step(omega, frame, held_force, held_torque)
@@ -361,7 +389,8 @@ class AgentEstimator:
         return ExchangeMessage(
             agent_id=self.agent_id, sample=k, stamp_ns=stamp, degree=len(self.neighbors),
             velocity=tuple(velocity), centroid=self.centroid.value, omega=self.omega,
-            edge_ids=self.neighbors, edge_z=tuple(edge_z), flow=tuple(self.consensus.flow))
+            edge_ids=self.neighbors, edge_z=tuple(edge_z), flow=tuple(self.consensus.flow),
+            team_age=self.team_age)
 
 
 def _converged_bits(p: EstimatorParams, inertia, inertia_std, com_std, mass, mass_std) -> int:

@@ -39,6 +39,7 @@ class EdgeEstimator:
         self._suu = 0.0                        # least squares sums for theta = 1/L
         self._sue = 0.0
         self._settle_ref = math.nan
+        self._fits = 0
         self._settle_count = 0
 
     @property
@@ -109,6 +110,11 @@ class EdgeEstimator:
         (e1x, e1y), (i1x, i1y) = self._history[-1]
         ux, uy = i1x - i0x, i1y - i0y
         dx, dy = e1x - e0x, e1y - e0y
+        self._fits += 1
+        if self._fits == 2 * self.window:
+            # The direction's low-pass had no rate to turn its prediction by until a first
+            # length was known, and lagged the edge: the windows of that time are dropped.
+            self._suu = self._sue = 0.0
         self._suu += ux * ux + uy * uy
         self._sue += ux * dx + uy * dy
         if self._sue == 0.0:

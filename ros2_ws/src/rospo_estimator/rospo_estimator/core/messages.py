@@ -41,6 +41,9 @@ class ExchangeMessage:
     edge_ids: tuple[int, ...]
     edge_z: tuple[float, ...]          # x, y per edge, NaN until known
     flow: tuple[float, ...]            # running sums of the cascaded force and torque consensus
+    # Samples for which every robot's z_i has been settled, as far as this robot knows: the
+    # minimum over the team of each robot's settled age less its distance (min-flooding).
+    team_age: int = 0
 
     def edge(self, neighbor: int) -> tuple[float, float] | None:
         try:
@@ -63,11 +66,13 @@ class ExchangeMessage:
             return "infinite value"
         if self.degree < 1:
             return "degree below 1"
+        if self.team_age < 0:
+            return "negative team_age"
         return None
 
     def repeated(self, sample: int) -> "ExchangeMessage":
         return ExchangeMessage(self.agent_id, sample, self.stamp_ns, self.degree, self.velocity,
-                               self.centroid, self.omega, self.edge_ids, self.edge_z, self.flow)
+                               self.centroid, self.omega, self.edge_ids, self.edge_z, self.flow, self.team_age)
 
 
 # Bits of Estimate.stages_ready: bit s-1 for stage s.

@@ -51,7 +51,9 @@ class EstimatorParams:
     friction_f_critical: float = 10.0
     # Samples between the consensus force/torque and the rate they are paired with.
     fit_input_delay: int = 2
-    # Stage 9 starts this long after the robot's own kinematic stages settled, s.
+    # A robot's z_i counts as settled once it stayed within centroid_settle_tol (m) of one value
+    # in the body frame for fit_delay s; stage 9 starts once every robot's has (by consensus).
+    centroid_settle_tol: float = 0.01
     fit_delay: float = 2.0
     # A fitted quantity is published once its standard deviation is below publish_*, and
     # flagged converged below converged_* (relative for m and J, metres for z_C); before,
