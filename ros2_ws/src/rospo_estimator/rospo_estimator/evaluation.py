@@ -33,6 +33,9 @@ def estimate_arrays(estimates: list[Estimate | None]) -> dict[str, np.ndarray]:
         "z_i": np.array([e.z_i if e else nan2 for e in estimates]),
         "omega": np.array([e.omega if e else math.nan for e in estimates]),
         "v_c": np.array([e.v_c if e else nan2 for e in estimates]),
+        "mass_std": np.array([e.mass_std if e else math.nan for e in estimates]),
+        "inertia_std": np.array([e.inertia_std if e else math.nan for e in estimates]),
+        "z_c_std": np.array([e.z_c_std if e else math.nan for e in estimates]),
     }
 
 

@@ -109,6 +109,30 @@ def evaluate(per_agent: dict[int, list[Estimate | None]], ref: Reference, out_di
     return metrics
 
 
+def _scale_to_settled(ax, t: np.ndarray, series: np.ndarray) -> None:
+    """Scale the axis to the last two thirds of the run, so that a start-up transient does not
+    flatten the settled curve; what falls outside is clipped, and the axis says so."""
+    tail = series[:, len(t) // 3:]
+    tail = tail[np.isfinite(tail)]
+    if tail.size == 0:
+        return
+    lo, hi = np.percentile(tail, [0.5, 99.5])
+    for ln in ax.get_lines():
+        if ln.get_linestyle() != "--":       # the references: always in view
+            continue
+        yd = np.asarray(ln.get_ydata(), dtype=float)[len(t) // 3:]
+        yd = yd[np.isfinite(yd)]
+        if yd.size:
+            lo, hi = min(lo, yd.min()), max(hi, yd.max())
+    margin = 0.15 * (hi - lo) if hi > lo else max(abs(hi), 1e-3) * 0.05
+    lo, hi = lo - margin, hi + margin
+    every = series[np.isfinite(series)]
+    if every.size and (every.min() < lo or every.max() > hi):
+        ax.set_ylim(lo, hi)
+        ax.text(0.01, 0.03, "start-up transient clipped", transform=ax.transAxes, fontsize=7, va="bottom",
+                color="0.4")
+
+
 def _plots(columns, ref: Reference, out: Path) -> None:
     import matplotlib
     matplotlib.use("Agg")
@@ -123,9 +147,15 @@ def _plots(columns, ref: Reference, out: Path) -> None:
         fig, axes = plt.subplots(rows, 1, figsize=(9, 3.2 * rows), sharex=True, squeeze=False)
         for axis in range(rows):
             ax = axes[axis][0]
+            shown = []
             for a, cols in sorted(columns.items()):
                 y = cols[name][:, axis] if vector else cols[name]
-                ax.plot(ref.t, y, lw=0.8, label=f"agent {a}")
+                line, = ax.plot(ref.t, y, lw=0.8, label=f"agent {a}")
+                shown.append(y)
+                std = cols.get(f"{name}_std")
+                if std is not None and len(shown) == 1:      # the estimator's own band, first agent
+                    ax.fill_between(ref.t, y - 2 * std, y + 2 * std, color=line.get_color(), alpha=0.15, lw=0,
+                                    label=f"agent {a} ± 2σ (its own uncertainty)")
             if name == "z_i":
                 for a in sorted(columns):
                     ax.plot(ref.t, ref.z_i[a][:, axis], "k--", lw=0.6)
@@ -135,6 +165,7 @@ def _plots(columns, ref: Reference, out: Path) -> None:
                 ax.plot(ref.t, target[:, axis] if vector else target, "k--", lw=1.0, label="reference")
             ax.set_ylabel(label + ((" x", " y")[axis] if vector else ""))
             ax.grid(alpha=0.3)
+            _scale_to_settled(ax, ref.t, np.array(shown))
         axes[0][0].set_title(f"{name}: every agent against its reference ({figure})")
         axes[0][0].legend(loc="best", fontsize=7, ncol=3)
         axes[-1][0].set_xlabel("time [s]")

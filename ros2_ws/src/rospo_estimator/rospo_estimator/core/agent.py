@@ -168,14 +168,16 @@ class AgentEstimator:
         if self._edge_stamp:
             ready |= STAGE_RELATIVE_VELOCITY | STAGE_DIRECTION
         if kinematics:
-            ready |= STAGE_LENGTH | STAGE_RELATIVE_POSITION | STAGE_CENTROID | STAGE_TORQUE
+            ready |= STAGE_LENGTH | STAGE_RELATIVE_POSITION
+        if self._centroid_since is not None:
+            ready |= STAGE_CENTROID | STAGE_TORQUE
         if rates:
             ready |= STAGE_RATE
         if not math.isnan(inertia):
             ready |= STAGE_INERTIA_COM | STAGE_COM_VELOCITY
         if not math.isnan(mass):
             ready |= STAGE_MASS
-        if kinematics:
+        if self._centroid_since is not None:
             converged |= CONVERGED_Z_I
             if rates:
                 converged |= CONVERGED_OMEGA
@@ -184,7 +186,7 @@ class AgentEstimator:
         estimate = Estimate(
             agent_id=self.agent_id, sample=k, stamp_ns=stamp,
             mass=mass, inertia=inertia,
-            z_i=z_i if kinematics else NAN2, z_c=z_c, omega=self.omega, v_c=v_c,
+            z_i=z_i if self._centroid_since is not None else NAN2, z_c=z_c, omega=self.omega, v_c=v_c,
             stages_ready=ready, rejected_samples=self.rejected_samples,
             rejected_messages=self.rejected_messages,
             mass_std=mass_std, inertia_std=inertia_std, z_c_std=z_c_std,
@@ -255,21 +257,24 @@ class AgentEstimator:
         return mean
 
     def _kinematics_settled(self, stamp: int, omega: float, z_i) -> bool:
-        """Whether our own edge lengths have settled. Also tracks when our z_i has settled (it
-        stayed within centroid_settle_tol of one value in the body frame for fit_delay s, low-passed: the
-        centroid consensus converges only after the lengths), and for how many samples every
-        robot's has: the torque term of stage 8 is only right once every robot's z_i is. That
-        count is min-flooded, min(own age, neighbours' counts + 1): the minimum over robots l of
-        age_l(k - d_l) + d_l, d_l the distance to l. An unsettled robot holds it at d_l at most,
-        the graph's diameter, far below the fit_delay samples it has to reach."""
+        """Whether all our edge lengths have settled. Once one has, its edge is our body frame,
+        and we track when our z_i has settled (it stayed within centroid_settle_tol of one value
+        in the body frame for fit_delay s, low-passed: the centroid consensus converges only
+        after the lengths, and needs only a connected graph of settled edges, not all of ours),
+        and for how many samples every robot's has: the torque term of stage 8 is only right
+        once every robot's z_i is. That count is min-flooded, min(own age, neighbours' counts
+        + 1): the minimum over robots l of age_l(k - d_l) + d_l, d_l the distance to l. An
+        unsettled robot holds it at d_l at most, the graph's diameter, far below the fit_delay
+        samples it has to reach."""
         p = self.params
-        kinematics = bool(self.edges) and all(e.settled for e in self.edges.values())
-        if not kinematics:
-            return False
-        if self._kinematics_since is None:
+        if self._frame_edge is None:
+            settled = [j for j, e in self.edges.items() if e.settled]
+            if not settled:
+                return False
+            self._frame_edge = min(settled)
+        kinematics = all(e.settled for e in self.edges.values())
+        if kinematics and self._kinematics_since is None:
             self._kinematics_since = stamp
-            self._frame_edge = min(self.edges)
-            self._frame = self.edges[self._frame_edge].direction
         frame = self._body_frame(stamp, omega)
         if self._centroid_since is None:
             # Low-passed over 0.5 s: live, late messages make z_i jitter by millimetres per step.
@@ -287,7 +292,7 @@ class AgentEstimator:
             # Each neighbour still heard from, by its newest message: a late one only makes the
             # count smaller; a silent one (dead) no longer holds the team back.
             self.team_age = min([self._own_age, *(m.team_age + 1 for _, m in self._live(stamp))])
-        return True
+        return kinematics
 
     def _body_frame(self, stamp: int, omega: float) -> tuple[float, float]:
         """A unit vector turning with the load at the previous sample (the time the rate

@@ -68,6 +68,7 @@ class EdgeEstimator:
         rx, ry = rate
         speed = math.hypot(rx, ry)
         predicted = None
+        measured = None
         if self.direction is not None:
             predicted = rotate(self.direction, self.omega * self.ts * samples)
         if speed > self.threshold:
@@ -82,6 +83,7 @@ class EdgeEstimator:
                 gy = predicted[1] + self.gain * (my - predicted[1])
                 norm = math.hypot(gx, gy)
                 self.direction = (gx / norm, gy / norm)
+            measured = (mx, my)
             self.excited = True
         else:
             if predicted is not None:
@@ -96,7 +98,10 @@ class EdgeEstimator:
                               self._integral[1] + half * (ry + last[1]))
         self._last_rate = rate
         if self.excited:
-            self._history.append((self.direction, self._integral))
+            # The length fits the measured direction (turned to agree with the filtered one),
+            # not the filtered one: the low-pass shrinks e(t) - e(t-W) when omega varies, by
+            # 0.3-0.6 % at 50 Hz, and the windowed least squares averages the noise anyway.
+            self._history.append((measured or self.direction, self._integral))
             if len(self._history) > self.window:
                 self._fit_length()
 
