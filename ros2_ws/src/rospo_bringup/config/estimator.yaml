@@ -2,7 +2,7 @@
 # scripts/rospo, or params_file:= to the launch files. Docs: rospo_estimator/core/params.py.
 /**:
   ros__parameters:
-    direction_threshold: 0.044721359549995794
+    direction_threshold: 0.02
     direction_gain: 0.05
     length_window: 0.5
     length_limit: 30.0

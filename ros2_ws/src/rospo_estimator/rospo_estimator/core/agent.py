@@ -28,6 +28,7 @@ from .rotation_fit import RotationFit
 NAN2 = (NAN, NAN)
 _HISTORY = 64   # own velocities kept for pairing with late neighbour messages
 _BRIDGE_SAMPLES = 5   # an edge steps over this many lost samples; more restart its window
+_FRAME_SPEED = 3.0    # the body frame follows its edge's direction above this many direction thresholds
 # Channels of the agreement average after the three of stages 7-8: weights and weighted values.
 # z_C is not among them: it turns with the load, and an average consensus of a rotating vector
 # lags it by several centimetres on slow graphs, while every robot's own z_C is already close.
@@ -64,6 +65,7 @@ class AgentEstimator:
         self._wrench_history: deque[tuple[tuple[float, float], float]] = deque(maxlen=max(2, p.fit_input_delay + 1))
         self._frame_edge: int | None = None   # the neighbour whose edge direction is the body frame
         self._frame = (1.0, 0.0)
+        self._frame_set = False
         self._anchors: dict[str, tuple[int, tuple[float, ...]]] = {}   # quantity -> (since, value)
         self._own = _OwnFits()
         self.omega = NAN
@@ -257,24 +259,22 @@ class AgentEstimator:
         return mean
 
     def _kinematics_settled(self, stamp: int, omega: float, z_i) -> bool:
-        """Whether all our edge lengths have settled. Once one has, its edge is our body frame,
-        and we track when our z_i has settled (it stayed within centroid_settle_tol of one value
-        in the body frame for fit_delay s, low-passed: the centroid consensus converges only
-        after the lengths, and needs only a connected graph of settled edges, not all of ours),
-        and for how many samples every robot's has: the torque term of stage 8 is only right
-        once every robot's z_i is. That count is min-flooded, min(own age, neighbours' counts
-        + 1): the minimum over robots l of age_l(k - d_l) + d_l, d_l the distance to l. An
-        unsettled robot holds it at d_l at most, the graph's diameter, far below the fit_delay
-        samples it has to reach."""
+        """Whether all our edge lengths have settled. From then on, our longest edge is our body
+        frame, and we track when our z_i has settled (it stayed within centroid_settle_tol of
+        one value in the body frame for fit_delay s, low-passed: the centroid consensus
+        converges only after the lengths), and for how many samples every robot's has: the
+        torque term of stage 8 is only right once every robot's z_i is, and a robot whose edge
+        never settles leaves the centroid of a split graph, so it holds the team back. That
+        count is min-flooded, min(own age, neighbours' counts + 1): the minimum over robots l of
+        age_l(k - d_l) + d_l, d_l the distance to l. An unsettled robot holds it at d_l at most,
+        the graph's diameter, far below the fit_delay samples it has to reach."""
         p = self.params
-        if self._frame_edge is None:
-            settled = [j for j, e in self.edges.items() if e.settled]
-            if not settled:
+        if self._kinematics_since is None:
+            if not (self.edges and all(e.settled for e in self.edges.values())):
                 return False
-            self._frame_edge = min(settled)
-        kinematics = all(e.settled for e in self.edges.values())
-        if kinematics and self._kinematics_since is None:
             self._kinematics_since = stamp
+            # The longest edge turns its ends fastest apart: its direction is the least noisy.
+            self._frame_edge = max(self.edges, key=lambda j: abs(self.edges[j].length))
         frame = self._body_frame(stamp, omega)
         if self._centroid_since is None:
             # Low-passed over 0.5 s: live, late messages make z_i jitter by millimetres per step.
@@ -292,15 +292,21 @@ class AgentEstimator:
             # Each neighbour still heard from, by its newest message: a late one only makes the
             # count smaller; a silent one (dead) no longer holds the team back.
             self.team_age = min([self._own_age, *(m.team_age + 1 for _, m in self._live(stamp))])
-        return kinematics
+        return True
 
     def _body_frame(self, stamp: int, omega: float) -> tuple[float, float]:
         """A unit vector turning with the load at the previous sample (the time the rate
         describes): the frame edge's direction (body-fixed, stage 2), turned by omega over the
-        time between that edge's newest data and then (nothing in lockstep; live, messages lag)."""
-        direction = self.edges[self._frame_edge].direction
+        time between that edge's newest data and then (nothing in lockstep; live, messages
+        lag). While that edge's ends move slowly apart (omega near 0) its direction is mostly
+        noise, so the frame is turned on by omega instead, which drifts little over that time."""
+        edge = self.edges[self._frame_edge]
+        if edge.speed < _FRAME_SPEED * self.params.direction_threshold and self._frame_set:
+            self._frame = rotate(self._frame, omega * self.params.sample_time)
+            return self._frame
         lag = (stamp - self.ts_ns - self._edge_stamp.get(self._frame_edge, stamp - self.ts_ns)) * 1e-9
-        self._frame = rotate(direction, omega * lag) if lag else direction
+        self._frame = rotate(edge.direction, omega * lag) if lag else edge.direction
+        self._frame_set = True
         return self._frame
 
     def _step_dynamics(self, stamp: int, omega: float, z_i, velocity, total_force, total_torque):

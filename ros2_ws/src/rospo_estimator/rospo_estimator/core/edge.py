@@ -30,6 +30,7 @@ class EdgeEstimator:
         self.settle_samples = settle_samples
         self.direction: Vec | None = None      # e_ij, unit, body-fixed
         self.excited = False                   # |z_ij dot| above threshold at the last sample
+        self.speed = 0.0                       # |z_ij dot| at the last sample, m/s
         self.omega = 0.0                       # omega from this edge, rad/s
         self.length = math.nan                 # signed length L, m
         self.settled = False
@@ -66,7 +67,7 @@ class EdgeEstimator:
         `samples` sample times after the previous one: a few lost samples are bridged, since
         the windowed relation holds over any span and the integral steps over the gap."""
         rx, ry = rate
-        speed = math.hypot(rx, ry)
+        speed = self.speed = math.hypot(rx, ry)
         predicted = None
         measured = None
         if self.direction is not None:

@@ -1,6 +1,5 @@
 """Gains, thresholds and sample time of the estimator, with the thesis' values where it gives them."""
 import dataclasses
-import math
 from dataclasses import dataclass
 
 FRICTION_MODELS = ("auto", "none", "viscous", "viscous_coulomb")
@@ -12,8 +11,10 @@ class EstimatorParams:
     # Sample time of the input stream, s. The thesis ran its Simulink model at 0.002 s; the
     # bundled experiments come at 100 Hz, like a motion-capture system.
     sample_time: float = 0.01
-    # Stage 2: hold the direction while |z_ij dot| is below Th1 (thesis: sqrt(0.002) m/s).
-    direction_threshold: float = math.sqrt(0.002)
+    # Stage 2: hold the direction while |z_ij dot| is below Th1, m/s. The thesis' sqrt(0.002)
+    # = 0.045 kept short edges (10 cm at 0.5 rad/s) from ever settling; 0.02 is four times a
+    # motion-capture lab's relative-velocity noise.
+    direction_threshold: float = 0.02
     # Stage 2: weight of a new direction sample against the rate-propagated one (1 = raw, as the
     # thesis; lower averages motion-capture noise without lag, the prediction turning it by omega*Ts).
     direction_gain: float = 0.05
