@@ -28,7 +28,8 @@ from .rotation_fit import RotationFit
 NAN2 = (NAN, NAN)
 _HISTORY = 64   # own velocities kept for pairing with late neighbour messages
 _BRIDGE_SAMPLES = 5   # an edge steps over this many lost samples; more restart its window
-_FRAME_SPEED = 3.0    # the body frame follows its edge's direction above this many direction thresholds
+_FRAME_SPEED = 3.0    # the body frame follows its edge fully above this many direction thresholds ...
+_FRAME_GAIN = 0.1     # ... with this gain per sample
 # Channels of the agreement average after the three of stages 7-8: weights and weighted values.
 # z_C is not among them: it turns with the load, and an average consensus of a rotating vector
 # lags it by several centimetres on slow graphs, while every robot's own z_C is already close.
@@ -296,17 +297,23 @@ class AgentEstimator:
 
     def _body_frame(self, stamp: int, omega: float) -> tuple[float, float]:
         """A unit vector turning with the load at the previous sample (the time the rate
-        describes): the frame edge's direction (body-fixed, stage 2), turned by omega over the
-        time between that edge's newest data and then (nothing in lockstep; live, messages
-        lag). While that edge's ends move slowly apart (omega near 0) its direction is mostly
-        noise, so the frame is turned on by omega instead, which drifts little over that time."""
+        describes). A complementary filter: turned on by omega every sample, and pulled towards
+        the frame edge's direction (body-fixed, stage 2; turned by omega over the time between
+        that edge's newest data and then, which live messages make non-zero), the more the
+        faster that edge's ends move apart: near omega = 0 its direction is mostly noise."""
         edge = self.edges[self._frame_edge]
-        if edge.speed < _FRAME_SPEED * self.params.direction_threshold and self._frame_set:
-            self._frame = rotate(self._frame, omega * self.params.sample_time)
-            return self._frame
         lag = (stamp - self.ts_ns - self._edge_stamp.get(self._frame_edge, stamp - self.ts_ns)) * 1e-9
-        self._frame = rotate(edge.direction, omega * lag) if lag else edge.direction
-        self._frame_set = True
+        measured = rotate(edge.direction, omega * lag) if lag else edge.direction
+        if not self._frame_set:
+            self._frame_set = True
+            self._frame = measured
+            return measured
+        fx, fy = rotate(self._frame, omega * self.params.sample_time)
+        weight = _FRAME_GAIN * min(1.0, (edge.speed / (_FRAME_SPEED * self.params.direction_threshold)) ** 2)
+        fx += weight * (measured[0] - fx)
+        fy += weight * (measured[1] - fy)
+        norm = math.hypot(fx, fy)
+        self._frame = (fx / norm, fy / norm)
         return self._frame
 
     def _step_dynamics(self, stamp: int, omega: float, z_i, velocity, total_force, total_torque):

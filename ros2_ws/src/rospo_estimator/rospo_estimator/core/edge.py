@@ -17,6 +17,8 @@ from collections import deque
 
 from .planar import Vec, rotate
 
+_NOISE_GAIN = 0.01     # per sample, of the running estimate of z_ij dot's noise
+
 
 class EdgeEstimator:
     def __init__(self, sample_time: float, direction_threshold: float, direction_gain: float,
@@ -31,6 +33,7 @@ class EdgeEstimator:
         self.direction: Vec | None = None      # e_ij, unit, body-fixed
         self.excited = False                   # |z_ij dot| above threshold at the last sample
         self.speed = 0.0                       # |z_ij dot| at the last sample, m/s
+        self._noise2 = 0.0                     # variance of z_ij dot's noise per axis, (m/s)^2
         self.omega = 0.0                       # omega from this edge, rad/s
         self.length = math.nan                 # signed length L, m
         self.settled = False
@@ -68,11 +71,18 @@ class EdgeEstimator:
         the windowed relation holds over any span and the integral steps over the gap."""
         rx, ry = rate
         speed = self.speed = math.hypot(rx, ry)
+        last = self._last_rate
+        if last is not None and samples == 1:
+            # The noise of z_ij dot, from its sample-to-sample changes (the motion changes it
+            # by |z_ij dot| omega Ts only): directions are believed above three of it.
+            dx, dy = rx - last[0], ry - last[1]
+            self._noise2 += _NOISE_GAIN * (0.5 * (dx * dx + dy * dy) - self._noise2)
+        floor = max(self.threshold, 3.0 * math.sqrt(self._noise2))
         predicted = None
         measured = None
         if self.direction is not None:
             predicted = rotate(self.direction, self.omega * self.ts * samples)
-        if speed > self.threshold:
+        if speed > floor:
             # Stage 2: the measured direction Q zdot/|zdot|, up to sign.
             mx, my = -ry / speed, rx / speed
             if predicted is None:
@@ -80,8 +90,10 @@ class EdgeEstimator:
             else:
                 if mx * predicted[0] + my * predicted[1] < 0.0:
                     mx, my = -mx, -my
-                gx = predicted[0] + self.gain * (mx - predicted[0])
-                gy = predicted[1] + self.gain * (my - predicted[1])
+                # Weighted by the sample's signal to noise: near the floor a direction is worth little.
+                gain = self.gain * (1.0 - (floor / speed) ** 2)
+                gx = predicted[0] + gain * (mx - predicted[0])
+                gy = predicted[1] + gain * (my - predicted[1])
                 norm = math.hypot(gx, gy)
                 self.direction = (gx / norm, gy / norm)
             measured = (mx, my)
@@ -92,7 +104,6 @@ class EdgeEstimator:
             self.excited = False
             self._history.clear()
 
-        last = self._last_rate
         if last is not None:
             half = 0.5 * self.ts * samples
             self._integral = (self._integral[0] + half * (rx + last[0]),
