@@ -58,12 +58,19 @@ def test_the_spec_command_line_starts_a_robot_that_survives_silent_neighbours():
     assert int(exchanged) == 50          # one exchange message per input sample, even the bad one
     assert int(estimates) == 49           # none for the NaN sample
     assert int(rejected) == 1
-    assert "agent 2: 50 samples handled, 1 rejected, 0 neighbour messages rejected" in agent.output()
+    out = agent.output()
+    assert "agent 2: 50 samples handled, 1 rejected, 0 neighbour messages rejected" in out
+    # No sample_time on the command line: taken from the inputs' stamps (10 ms apart here).
+    assert "agent 2: sample_time 0.01 s from the input stamps" in out, out
+    assert "[agent_2]" in out and "Traceback" not in out, out     # named from agent_id, ended quietly
+    assert agent.proc.returncode == 0, out
 
 
 def test_bad_agent_parameters_are_refused_with_one_line():
     for params, words in ((("agent_id:=2", "neighbors:=[2,3]", "num_agents:=4"), "itself"),
                           (("neighbors:=[1,3]", "num_agents:=4"), "agent_id"),
+                          (("agent_id:=2", "num_agents:=4"), "parameter 'neighbors' is required"),
+                          (("agent_id:=two", "neighbors:=[1,3]", "num_agents:=4"), "'agent_id' must be integer"),
                           (("agent_id:=2", "neighbors:=[1,3]", "num_agents:=4", "mode:=fast"), "mode"),
                           (("agent_id:=2", "neighbors:=[1,3]", "num_agents:=4", "rotation_friction:=lots"),
                            "rotation_friction")):
@@ -74,6 +81,7 @@ def test_bad_agent_parameters_are_refused_with_one_line():
             proc.stop()
         out = proc.output().strip().splitlines()
         assert code != 0 and any(words in line for line in out[-2:]), (params, out)
+        assert not any("Traceback" in line for line in out), (params, out)
 
 
 def test_an_agent_says_when_sample_time_does_not_match_its_inputs():
@@ -88,3 +96,24 @@ def test_an_agent_says_when_sample_time_does_not_match_its_inputs():
         feeder.stop()
         agent.stop()
     assert "inputs come every 10.00 ms but sample_time is 8.00 ms; set -p sample_time:=0.01" in agent.output()
+
+
+def test_ctrl_c_twice_ends_an_agent_quietly_with_exit_code_0():
+    """ros2 launch passes SIGINT on after the terminal sent it: the node gets two."""
+    import signal
+    import time
+
+    from processes import wait_for
+    agent = Process(agent_command("agent_id:=3", "neighbors:=[2,4]", "num_agents:=4"), "agent-sigint")
+    try:
+        wait_for(lambda: "agent 3: neighbours" in agent.output(), 30, "the agent to start")
+        agent.kill(signal.SIGINT)
+        time.sleep(0.02)
+        agent.kill(signal.SIGINT)
+        code = agent.wait(timeout=20)
+    finally:
+        agent.stop()
+    out = agent.output()
+    assert code == 0, out
+    assert "Traceback" not in out and "KeyboardInterrupt" not in out and "Failed to publish" not in out, out
+    assert "agent 3: 0 samples handled" in out, out          # its last line still reached the log

@@ -11,7 +11,7 @@ from launch_ros.parameter_descriptions import ParameterValue
 
 def generate_launch_description():
     names = ("agent_id", "neighbors", "num_agents", "mode", "sample_time")
-    defaults = {"mode": "live", "sample_time": "0.01"}
+    defaults = {"mode": "live", "sample_time": "0.0"}
     args = [DeclareLaunchArgument(n, default_value=defaults[n]) if n in defaults else DeclareLaunchArgument(n)
             for n in names]
     params = {"agent_id": ParameterValue(LaunchConfiguration("agent_id"), value_type=int),

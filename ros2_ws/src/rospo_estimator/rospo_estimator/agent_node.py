@@ -18,26 +18,44 @@ from rospo_msgs.msg import Exchange, LoadEstimate
 from . import qos
 from .core.agent import AgentEstimator
 from .core.params import EstimatorParams
-from .node_util import declare_estimator_params, required, run
+from .node_util import declare_estimator_params, parameter_from_args, required, run
 from .ros_convert import estimate_to_ros, exchange_from_ros, exchange_to_ros, measurement, to_ns
+
+
+def default_name(args=None) -> str:
+    """agent_<id> from the command line's agent_id, so that robots started alike do not clash;
+    a remap (-r __node:=...) still wins."""
+    import sys
+    agent_id = parameter_from_args(sys.argv if args is None else args, "agent_id")
+    try:
+        return f"agent_{int(agent_id)}"
+    except (TypeError, ValueError):
+        return "agent"
+
+
+_INFER_SAMPLES = 20        # input samples whose spacing gives the sample time when none is set
 
 
 class AgentNode(Node):
     def __init__(self):
-        super().__init__("rospo_agent")
+        super().__init__(default_name())
         agent_id = required(self, "agent_id", Parameter.Type.INTEGER)
         neighbors = [int(j) for j in required(self, "neighbors", Parameter.Type.INTEGER_ARRAY)]
         num_agents = required(self, "num_agents", Parameter.Type.INTEGER)
         self.mode = self.declare_parameter("mode", "live").value
         if self.mode not in qos.MODES:
             raise SystemExit(f"agent {agent_id}: mode must be one of {qos.MODES}, got {self.mode!r}")
-        sample_time = self.declare_parameter("sample_time", 0.01).value
-        try:
-            params = EstimatorParams(num_agents=num_agents, sample_time=sample_time,
-                                     **declare_estimator_params(self))
-            self.core = AgentEstimator(agent_id, neighbors, params)
+        # 0: from the input stamps (the median spacing of the first samples).
+        sample_time = self.declare_parameter("sample_time", 0.0).value
+        if sample_time < 0:
+            raise SystemExit(f"agent {agent_id}: sample_time must be positive, or 0 for the input stamps' spacing")
+        try:       # every parameter is checked now, before any input, whatever the sample time
+            self._params = EstimatorParams(num_agents=num_agents, sample_time=sample_time or 0.01,
+                                           **declare_estimator_params(self))
+            self.core = AgentEstimator(agent_id, neighbors, self._params)
         except (ValueError, TypeError) as exc:
             raise SystemExit(f"agent {agent_id}: {exc}") from None
+        self._sample_time_known = sample_time > 0
         self.agent_id = agent_id
         self._twists: dict[int, TwistStamped] = {}
         self._wrenches: dict[int, WrenchStamped] = {}
@@ -53,8 +71,9 @@ class AgentNode(Node):
         for j in self.core.neighbors:
             self.create_subscription(Exchange, f"/agent_{j}/exchange",
                                      lambda msg, j=j: self._on_exchange(j, msg), in_qos)
+        ts = f"Ts {sample_time:g} s" if sample_time else f"Ts from the first {_INFER_SAMPLES} input stamps"
         self.get_logger().info(f"agent {agent_id}: neighbours {list(self.core.neighbors)} of {num_agents}, "
-                               f"mode {self.mode}, Ts {sample_time:g} s")
+                               f"mode {self.mode}, {ts}")
 
     # -- inputs ---------------------------------------------------------------------------------
     def _on_twist(self, msg: TwistStamped) -> None:
@@ -85,7 +104,24 @@ class AgentNode(Node):
             self._advance()
 
     # -- stepping -------------------------------------------------------------------------------
+    def _infer_sample_time(self) -> bool:
+        """Without a sample_time, wait for the first samples and take their median spacing."""
+        if len(self._ready) <= _INFER_SAMPLES:
+            return False
+        stamps = [m.stamp_ns for m in self._ready]
+        gaps = sorted(b - a for a, b in zip(stamps, stamps[1:]) if b > a)
+        if not gaps:
+            return False
+        ts = gaps[len(gaps) // 2] * 1e-9
+        self.core = AgentEstimator(self.agent_id, self.core.neighbors, self._params.replace(sample_time=ts))
+        self._sample_time_known = True
+        self._spacing = None
+        self.get_logger().info(f"agent {self.agent_id}: sample_time {ts:.6g} s from the input stamps")
+        return True
+
     def _advance(self) -> None:
+        if not self._sample_time_known and not self._infer_sample_time():
+            return
         while self._ready:
             k = self.core.sample
             if self.mode == "live":

@@ -20,11 +20,41 @@ def declare_estimator_params(node, skip=("num_agents", "sample_time")) -> dict:
 
 
 def required(node, name: str, kind: Parameter.Type):
-    node.declare_parameter(name, kind)
-    value = node.get_parameter(name).value
+    """A parameter without a default: one line, not a traceback, when it is missing or of the
+    wrong type (rclpy 7.1.6 raises ParameterUninitializedException where older ones gave None)."""
+    from rclpy.exceptions import InvalidParameterTypeException, ParameterUninitializedException
+    try:
+        node.declare_parameter(name, kind)
+        value = node.get_parameter(name).value
+    except ParameterUninitializedException:
+        value = None
+    except InvalidParameterTypeException as exc:
+        raise SystemExit(f"{node.get_name()}: parameter '{name}' must be {kind.name.lower()} ({exc})") from None
     if value is None:
         raise SystemExit(f"{node.get_name()}: parameter '{name}' is required")
     return value
+
+
+def parameter_from_args(args, name: str):
+    """The value the command line gives a parameter (-p/--param name:=value, or a --params-file
+    that names it), before any node exists: a node's name has to be chosen at its creation."""
+    import yaml
+    args = list(args or ())
+    found = None
+    for i, arg in enumerate(args[:-1]):
+        nxt = args[i + 1]
+        if arg in ("-p", "--param") and nxt.startswith(f"{name}:="):
+            found = nxt.split(":=", 1)[1]
+        elif arg == "--params-file":
+            try:
+                doc = yaml.safe_load(open(nxt)) or {}
+            except (OSError, yaml.YAMLError):
+                continue
+            for node in doc.values() if isinstance(doc, dict) else ():
+                params = (node or {}).get("ros__parameters") if isinstance(node, dict) else None
+                if isinstance(params, dict) and name in params:
+                    found = params[name]
+    return found
 
 
 def spin(node, on_idle=None) -> None:
@@ -47,9 +77,22 @@ def spin(node, on_idle=None) -> None:
         executor.shutdown()
 
 
+def _stop_once(signum, frame) -> None:
+    """Ctrl-C (or SIGTERM) ends the spin loop; a second one (ros2 launch passes SIGINT on after
+    the terminal sent it) is ignored while the node closes."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    raise KeyboardInterrupt
+
+
 def run(make_node, argv=None) -> None:
-    rclpy.init(args=argv)
-    signal.signal(signal.SIGTERM, lambda *_: rclpy.try_shutdown())
+    """Our own signal handling, not rclpy's: rclpy's shuts the context down at once, so the
+    node's last log lines could not reach /rosout."""
+    import sys
+    from rclpy.signals import SignalHandlerOptions
+    rclpy.init(args=argv if argv is not None else sys.argv, signal_handler_options=SignalHandlerOptions.NO)
+    signal.signal(signal.SIGINT, _stop_once)
+    signal.signal(signal.SIGTERM, _stop_once)
     node = None
     try:
         node = make_node()
