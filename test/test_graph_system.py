@@ -184,3 +184,37 @@ def test_lockstep_that_cannot_progress_fails_in_one_line(tmp_path):
     assert run.returncode != 0
     lines = run.stderr.strip().splitlines()
     assert lines[-1].startswith("rospo: graph did not come up in 5 s") and "/agent_4/" in lines[-1], run.stderr
+
+
+BRIDGE_TWIN = r'''
+import time, rclpy
+from geometry_msgs.msg import WrenchStamped
+rclpy.init()
+node = rclpy.create_node("bridge_twin")
+pub = node.create_publisher(WrenchStamped, "/agent_1/force", 10)
+print("UP", flush=True)
+while True:
+    rclpy.spin_once(node, timeout_sec=0.1)
+'''
+
+
+def test_play_refuses_to_start_a_second_bridge(tmp_path):
+    """Beside a running rospo.launch.py, play would start a second bridge and feed every agent
+    twice; it says so in one line instead, and --use-running-bridge plays into the running one."""
+    from processes import python, wait_for
+    exp = experiment("rospo_ideal", 2.0)
+    bag, platform, graph = files(exp)
+    twin = python(BRIDGE_TWIN, "bridge-twin")
+    try:
+        wait_for(lambda: "UP" in twin.output(), 30, "the twin bridge")
+        run = rospo("play", bag, "--platform", platform, "--graph", graph, "--out", tmp_path / "run", "--lockstep",
+                    "--bridge-check", "5")
+    finally:
+        twin.stop()
+    assert run.returncode != 0
+    lines = run.stderr.strip().splitlines()
+    assert len(lines) == 1 and "a bridge is running already" in lines[0] and "--use-running-bridge" in lines[0], run.stderr
+    assert not (tmp_path / "run" / "logs").exists()
+    alone = rospo("play", bag, "--platform", platform, "--graph", graph, "--out", tmp_path / "run2", "--lockstep",
+                  "--use-running-bridge", "--bridge-check", "1")
+    assert alone.returncode != 0 and "no node publishes /agent_<i>/force" in alone.stderr, alone.stderr

@@ -31,6 +31,22 @@ def live_figures(stats, agents, stamps) -> dict:
             "latency_p99_ms": 1e3 * _percentile(latencies, 99)}
 
 
+def _running_bridges(agents, wait: float) -> list[str]:
+    """The /agent_<i>/force topics that something already publishes (a bridge of another run),
+    after `wait` s of discovery."""
+    import rclpy
+    node = rclpy.create_node("rospo_play_probe", start_parameter_services=False)
+    try:
+        end = time.monotonic() + wait
+        while True:
+            found = [f"/agent_{a}/force" for a in agents if node.count_publishers(f"/agent_{a}/force")]
+            if found or time.monotonic() >= end:
+                return found
+            time.sleep(0.05)
+    finally:
+        node.destroy_node()
+
+
 def play(bag, platform_path, graph_path, out, lockstep: bool, rate: float, args, progress=True,
          kill=None, record_all=False, external=()) -> dict:
     """Bridge + one agent process per robot + this process as player and recorder. Agents in
@@ -62,9 +78,19 @@ def play(bag, platform_path, graph_path, out, lockstep: bool, rate: float, args,
     if unknown:
         _fail(f"--external-agents names agent(s) {unknown} that are not in {graph_path}")
     specs = [s for s in specs if s.name not in {f"agent_{a}" for a in external}]
+    player_mod.init()
+    running = _running_bridges(graph.agents, getattr(args, "bridge_check", 1.5))
+    if getattr(args, "use_running_bridge", False):
+        if not running:
+            player_mod.shutdown()
+            _fail("--use-running-bridge: no node publishes /agent_<i>/force")
+        specs = [s for s in specs if s.name != "bridge"]
+    elif running:
+        player_mod.shutdown()
+        _fail(f"a bridge is running already ({running[0]} has a publisher: another play, or rospo.launch.py?); "
+              f"stop it, or pass --use-running-bridge to play into it")
     out.mkdir(parents=True, exist_ok=True)
     launched = Launched(specs, out / "logs")
-    player_mod.init()
     node = None
     try:
         grid = bags.turret_twist(platform.turrets[0])
@@ -261,6 +287,10 @@ def add_commands(sub, common, params) -> None:
     p.add_argument("--startup-timeout", type=float, default=60.0, help="how long to wait for the graph, s")
     p.add_argument("--external-agents", metavar="IDS",
                    help="agents not to start here (they run on their robots), e.g. 3,4")
+    p.add_argument("--use-running-bridge", action="store_true",
+                   help="play into a bridge that runs already (for example rospo.launch.py's) instead of starting one")
+    p.add_argument("--bridge-check", type=float, default=1.5, metavar="SECONDS",
+                   help="how long to look for a bridge that runs already, s")
     p.set_defaults(func=cmd_play)
     p = sub.add_parser("demo", help="play the bundled ROSPO experiment through the ROS graph and evaluate it")
     params(p)
