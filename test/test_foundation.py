@@ -147,3 +147,32 @@ def test_topics_and_echo_see_a_live_publisher():
     assert rate > 5.0
     assert echo.returncode == 0, echo.stderr
     assert "agent_id: 7" in echo.stdout and "mass: 5.35" in echo.stdout and "z_c.y: nan" in echo.stdout
+
+
+def test_launch_plans_start_what_the_launch_files_promise(tmp_path):
+    """What rospo.launch.py and agent.launch.py would start (their plans; ros2 launch itself is
+    not installed here): every argument described, node names and process labels alike."""
+    from pathlib import Path
+
+    import pytest
+
+    from rospo_bringup import launch_plan
+    bringup = Path(__file__).resolve().parents[1] / "ros2_ws/src/rospo_bringup"
+    for arguments in (launch_plan.ROSPO_ARGUMENTS, launch_plan.AGENT_ARGUMENTS):
+        for name, _, text in arguments:
+            assert text and "interfaces.md" not in text, name
+    specs = launch_plan.rospo_nodes(str(bringup / "config/rospo_graph.yaml"), str(bringup / "config/rospo_platform.yaml"))
+    assert [s.name for s in specs] == ["bridge", "agent_1", "agent_2", "agent_3", "agent_4"]
+    assert specs[2].parameters == {"agent_id": 2, "neighbors": [1, 3], "num_agents": 4, "mode": "live",
+                                   "sample_time": 0.01}
+    (agent,) = launch_plan.agent_nodes("2", "[1,3]", "4")
+    assert agent.name == "agent_2" and agent.parameters["neighbors"] == [1, 3] and agent.parameters["sample_time"] == 0.0
+    with pytest.raises(launch_plan.LaunchArgumentError, match="neighbors"):
+        launch_plan.agent_nodes("2", "1,3,", "4")
+    bad = tmp_path / "graph.yaml"
+    bad.write_text("graph: {agents: [1, 2, 3], edges: [[1, 2]]}\n")
+    with pytest.raises(ValueError, match="not connected"):
+        launch_plan.rospo_nodes(str(bad), str(bringup / "config/rospo_platform.yaml"))
+    for launch in ("rospo.launch.py", "agent.launch.py"):        # thin: the plan and its arguments only
+        text = (bringup / "launch" / launch).read_text()
+        assert "launch_actions import description" in text and "Node(" not in text

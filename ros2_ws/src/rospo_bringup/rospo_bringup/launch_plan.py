@@ -1,0 +1,59 @@
+"""What the launch files start, as plain data, so that a test can check it where ros2 launch is
+not installed. The launch files only turn these NodeSpecs into launch_ros Node actions."""
+import yaml
+
+from .launcher import NodeSpec, node_specs
+
+# (name, default or None if required, description) of each launch file's arguments.
+ROSPO_ARGUMENTS = (
+    ("graph_file", None, "graph YAML: agents and undirected edges, connected "
+                         "(example: rospo_bringup/config/rospo_graph.yaml)"),
+    ("platform_file", None, "platform YAML: thrust coefficient, turrets, servo offsets, optional MAVLink map "
+                            "(example: rospo_bringup/config/rospo_platform.yaml)"),
+    ("mode", "live", "live (each sample as it completes) or lockstep (deterministic, waits for every input)"),
+    ("params_file", "", "ROS 2 params file of estimator parameters (defaults: rospo_bringup/config/estimator.yaml)"),
+    ("sample_time", "0.01", "input sample time, s"),
+)
+AGENT_ARGUMENTS = (
+    ("agent_id", None, "this robot's id in the graph; it drives turret <agent_id>"),
+    ("neighbors", None, "its graph neighbours' ids, e.g. [1,3]"),
+    ("num_agents", None, "the number of robots in the team"),
+    ("mode", "live", "live (each sample as it completes) or lockstep (deterministic, waits for every input)"),
+    ("sample_time", "0.0", "input sample time, s; 0 takes it from the input stamps"),
+    ("params_file", "", "ROS 2 params file of estimator parameters (defaults: rospo_bringup/config/estimator.yaml)"),
+)
+
+
+class LaunchArgumentError(ValueError):
+    """A launch argument that cannot be turned into the nodes' parameters."""
+
+
+def rospo_nodes(graph_file: str, platform_file: str, mode: str = "live", sample_time: str = "0.01",
+                params_file: str = "") -> list[NodeSpec]:
+    """The bridge and one agent per node of the graph file; bad files fail here, in one line."""
+    from rospo_estimator.files import load_graph, load_platform
+    load_platform(platform_file)
+    return node_specs(load_graph(graph_file), platform_file, mode, _float("sample_time", sample_time),
+                      params_file or None)
+
+
+def agent_nodes(agent_id: str, neighbors: str, num_agents: str, mode: str = "live", sample_time: str = "0.0",
+                params_file: str = "") -> list[NodeSpec]:
+    """One robot's agent, for running each robot on its own computer."""
+    try:
+        ident, count = int(agent_id), int(num_agents)
+        near = yaml.safe_load(neighbors) if isinstance(neighbors, str) else neighbors
+        near = [int(j) for j in near]
+    except (TypeError, ValueError, yaml.YAMLError):
+        raise LaunchArgumentError(f"agent_id and num_agents must be integers and neighbors a list like [1,3]; "
+                                  f"got agent_id:={agent_id} neighbors:={neighbors} num_agents:={num_agents}") from None
+    return [NodeSpec(f"agent_{ident}", "rospo_estimator", "agent",
+                     {"agent_id": ident, "neighbors": near, "num_agents": count, "mode": mode,
+                      "sample_time": _float("sample_time", sample_time)}, params_file or None)]
+
+
+def _float(name: str, text) -> float:
+    try:
+        return float(text)
+    except (TypeError, ValueError):
+        raise LaunchArgumentError(f"{name} must be a number, got {text!r}") from None
