@@ -55,7 +55,7 @@ def step_costs(n: int, seconds: float) -> dict:
     """Time every robot's step separately; bytes of its exchange message; its memory."""
     from rclpy.serialization import serialize_message
 
-    from rospo_estimator.ros_convert import exchange_to_ros
+    from rospo_estimator.nodes.convert import exchange_to_ros
     traj = PlatformSimulator(ring_scenario(n, duration=seconds)).run()
     sc = traj.scenario
     graph = Graph.build(range(1, n + 1), sc.edges)

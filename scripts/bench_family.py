@@ -71,7 +71,7 @@ def main() -> None:
     parser.add_argument("--json", help="write every run's scores here")
     parser.add_argument("--param", action="append", default=[], metavar="NAME=VALUE")
     args = parser.parse_args()
-    from rospo_estimator.params_io import parse_overrides
+    from rospo_estimator.io.params import parse_overrides
     params = parse_overrides(args.param)
     jobs = [(args.first_seed + k, noise, params) for noise in args.noise.split(",") for k in range(args.count)]
     t0 = time.perf_counter()

@@ -18,12 +18,12 @@ def rospo(*args):
 
 
 def relay_throughput(bag, graph, platform) -> dict:
-    from rospo_estimator import bags
-    from rospo_estimator import player as player_mod
-    procs = [subprocess.Popen([sys.executable, "-m", "rospo_estimator.relay_bench", "bridge", str(len(graph.agents))],
+    from rospo_estimator.io import bags
+    from rospo_estimator.nodes import player as player_mod
+    procs = [subprocess.Popen([sys.executable, str(Path(__file__).parent / "relay_bench.py"), "bridge", str(len(graph.agents))],
                               start_new_session=True)]
     for a in graph.agents:
-        procs.append(subprocess.Popen([sys.executable, "-m", "rospo_estimator.relay_bench", "agent", str(a),
+        procs.append(subprocess.Popen([sys.executable, str(Path(__file__).parent / "relay_bench.py"), "agent", str(a),
                                        ",".join(map(str, graph.neighbors(a)))], start_new_session=True))
     player_mod.init()
     try:
@@ -46,7 +46,7 @@ def relay_throughput(bag, graph, platform) -> dict:
 
 
 def main() -> None:
-    from rospo_estimator.files import load_graph, load_platform
+    from rospo_estimator.io.files import load_graph, load_platform
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--experiment", default=str(ROOT / "bags" / "rospo_noisy"))
     parser.add_argument("--live-seconds", type=float, default=30.0, help="length of the live-mode run")

@@ -10,7 +10,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 @functools.lru_cache(maxsize=None)
 def experiment(scenario: str, duration: float) -> Path:
-    from rospo_estimator.experiment import write_experiment
+    from rospo_estimator.io.experiment import write_experiment
     from rospo_estimator.sim.platform import PlatformSimulator
     from rospo_estimator.sim.scenario import SCENARIOS
     out = Path(tempfile.mkdtemp(prefix=f"rospo-{scenario}-"))

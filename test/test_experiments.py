@@ -9,9 +9,9 @@ from rosbags.rosbag2 import Writer
 from rosbags.rosbag2.writer import StoragePlugin
 
 from experiments import experiment, rospo
-from rospo_estimator import bags
-from rospo_estimator.experiment import read_experiment
-from rospo_estimator.files import load_graph, load_platform
+from rospo_estimator.io import bags
+from rospo_estimator.io.experiment import read_experiment
+from rospo_estimator.io.files import load_graph, load_platform
 
 
 def rewrite(src, dst, storage=StoragePlugin.MCAP, keep=None, delay_ns=None, transform=None):

@@ -65,7 +65,7 @@ def test_rosbags_bag_of_load_estimates_reads_back_in_rclpy(tmp_path):
     from rclpy.serialization import deserialize_message
     from rosbags.rosbag2 import Reader
 
-    from rospo_estimator.report import read_estimates, write_estimates
+    from rospo_estimator.cli.report import read_estimates, write_estimates
     from rospo_msgs.msg import LoadEstimate
 
     written = {a: [_estimate(a, k) for k in range(20)] for a in (1, 2)}
@@ -91,7 +91,7 @@ def test_rosbags_bag_of_load_estimates_reads_back_in_rclpy(tmp_path):
 def test_rclpy_serialized_exchange_reads_in_rosbags():
     from rclpy.serialization import serialize_message
 
-    from rospo_estimator import bags
+    from rospo_estimator.io import bags
     from rospo_msgs.msg import Exchange
 
     msg = Exchange(agent_id=3, sample=99, degree=2, omega=math.nan, edge_ids=[2, 4],
@@ -113,8 +113,8 @@ def test_launch_files_and_bringup_configs_are_well_formed():
 
     from rospo_bringup.launcher import node_specs
     from rospo_estimator.core.params import EstimatorParams
-    from rospo_estimator.files import load_graph, load_platform
-    from rospo_estimator.params_io import params_file_overrides
+    from rospo_estimator.io.files import load_graph, load_platform
+    from rospo_estimator.io.params import params_file_overrides
 
     bringup = Path(__file__).resolve().parents[1] / "ros2_ws/src/rospo_bringup"
     for launch in (bringup / "launch").glob("*.launch.py"):

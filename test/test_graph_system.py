@@ -10,9 +10,9 @@ import yaml
 from experiments import ROOT, experiment, rospo
 from rospo_estimator.core.network import NetworkRunner
 from rospo_estimator.core.params import EstimatorParams
-from rospo_estimator.experiment import read_experiment
-from rospo_estimator.files import load_graph, load_platform
-from rospo_estimator.report import read_estimates
+from rospo_estimator.io.experiment import read_experiment
+from rospo_estimator.io.files import load_graph, load_platform
+from rospo_estimator.cli.report import read_estimates
 
 
 def files(exp):
@@ -64,7 +64,7 @@ def test_lockstep_playback_equals_the_in_process_network_to_the_last_bit(tmp_pat
 
 
 def _without_topic(exp, topic, dest):
-    from rospo_estimator import bags
+    from rospo_estimator.io import bags
     with bags.BagWriter(dest) as writer:
         types = bags.bag_topics(exp / "bag")
         for t, stamp, msg in bags.read_messages(exp / "bag"):
@@ -156,7 +156,7 @@ def test_bridge_forces_equal_the_simulators_within_its_noise(scenario):
 
 
 def test_record_all_topics_and_plots(tmp_path):
-    from rospo_estimator import bags
+    from rospo_estimator.io import bags
     exp = experiment("rospo_ideal", 3.0)
     bag, platform, graph = files(exp)
     run = rospo("play", bag, "--platform", platform, "--graph", graph, "--out", tmp_path / "run", "--lockstep",

@@ -2,17 +2,18 @@
 import math
 import socket
 import sys
+from pathlib import Path
 
 import numpy as np
 
 from experiments import experiment
 from processes import Process
-from rospo_estimator import bags
-from rospo_estimator.bridge_core import BridgeCore, turret_force
-from rospo_estimator.experiment import read_experiment
-from rospo_estimator.fake_vehicle import DEFAULT_MAP, motion_from_bag, stream
-from rospo_estimator.files import load_graph, load_platform
-from rospo_estimator.mavlink_source import MavlinkSource, ned_to_enu_yaw
+from rospo_estimator.io import bags
+from rospo_estimator.io.bridge_core import BridgeCore, turret_force
+from rospo_estimator.io.experiment import read_experiment
+from fake_vehicle import DEFAULT_MAP, motion_from_bag, stream
+from rospo_estimator.io.files import load_graph, load_platform, platform_yaml
+from rospo_estimator.io.mavlink import MavlinkSource, ned_to_enu_yaw
 
 # Quantization of the link: 1 rpm and 1 us of PWM (pi/500 rad): well under 1 % of a turret's force.
 TOLERANCE = 0.01
@@ -61,7 +62,7 @@ def test_tlog_path_gives_the_joint_state_forces(tmp_path):
 def test_live_udp_datagrams_from_a_fake_vehicle_process(tmp_path):
     exp = experiment("rospo_noisy", 6.0)
     platform = mavlink_platform(exp)
-    (tmp_path / "platform.yaml").write_text(__import__("rospo_estimator.files", fromlist=["x"]).platform_yaml(platform))
+    (tmp_path / "platform.yaml").write_text(platform_yaml(platform))
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]
@@ -85,7 +86,7 @@ def test_live_udp_datagrams_from_a_fake_vehicle_process(tmp_path):
             self.yaw.append(value)
 
     got = Recorder()
-    vehicle = Process([sys.executable, "-m", "rospo_estimator.fake_vehicle", str(exp / "bag"), "--platform",
+    vehicle = Process([sys.executable, str(Path(__file__).parent / "fake_vehicle.py"), str(exp / "bag"), "--platform",
                        str(tmp_path / "platform.yaml"), "--udp", f"127.0.0.1:{port}", "--rate", "4"], "vehicle")
     try:
         while vehicle.alive() or source.poll(got):
@@ -108,7 +109,8 @@ def test_live_udp_datagrams_from_a_fake_vehicle_process(tmp_path):
 BRIDGE_CHECK = r'''
 import sys, time, rclpy
 from geometry_msgs.msg import TwistStamped, WrenchStamped
-from rospo_estimator import bags, qos
+from rospo_estimator.io import bags
+from rospo_estimator.nodes import qos
 bag, n = sys.argv[1], int(sys.argv[2])
 rclpy.init()
 node = rclpy.create_node("mavlink_bridge_check")
@@ -141,7 +143,7 @@ for a in sorted(got):
 
 def test_bridge_node_in_mavlink_mode_publishes_the_joint_state_forces(tmp_path):
     from rospo_bringup.launcher import NodeSpec, executable_path
-    from rospo_estimator.files import platform_yaml
+    from rospo_estimator.io.files import platform_yaml
     exp = experiment("rospo_noisy", 6.0)
     platform = mavlink_platform(exp)
     (tmp_path / "platform.yaml").write_text(platform_yaml(platform))

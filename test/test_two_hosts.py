@@ -16,7 +16,7 @@ import pytest
 from experiments import ROOT, experiment
 from processes import Process
 from rospo_bringup.launcher import NodeSpec, executable_path
-from rospo_estimator.report import read_estimates
+from rospo_estimator.cli.report import read_estimates
 from test_graph_system import files, offline_estimates
 
 

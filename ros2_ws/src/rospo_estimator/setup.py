@@ -18,8 +18,8 @@ setup(
     license="Apache-2.0",
     entry_points={
         "console_scripts": [
-            "agent = rospo_estimator.agent_node:main",
-            "bridge = rospo_estimator.bridge_node:main",
+            "agent = rospo_estimator.nodes.agent:main",
+            "bridge = rospo_estimator.nodes.bridge:main",
         ],
     },
 )

@@ -31,7 +31,7 @@ class LaunchArgumentError(ValueError):
 def rospo_nodes(graph_file: str, platform_file: str, mode: str = "live", sample_time: str = "0.01",
                 params_file: str = "") -> list[NodeSpec]:
     """The bridge and one agent per node of the graph file; bad files fail here, in one line."""
-    from rospo_estimator.files import load_graph, load_platform
+    from rospo_estimator.io.files import load_graph, load_platform
     load_platform(platform_file)
     return node_specs(load_graph(graph_file), platform_file, mode, _float("sample_time", sample_time),
                       params_file or None)

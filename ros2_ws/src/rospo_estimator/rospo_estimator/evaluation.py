@@ -4,7 +4,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .core.messages import Estimate
+from rospo_estimator.core.messages import Estimate
 
 # A quantity has converged once its error stays inside this band to the end of the run.
 BANDS = {"mass": 0.05, "inertia": 0.05, "z_c": 0.02, "z_i": 0.02, "omega": 0.05, "v_c": 0.05}

@@ -72,7 +72,7 @@ def centralized_fit(t: np.ndarray, v_i: np.ndarray, f_i: np.ndarray, p_i: np.nda
 
 def oracle_errors(traj, last_third: bool = True) -> dict:
     """The oracle on a simulated Trajectory's measured signals, scored against its truth."""
-    from .sim.platform import measured_forces
+    from rospo_estimator.sim.platform import measured_forces
     m = traj.measured
     fit = centralized_fit(traj.t, m["v_i"], measured_forces(traj), m["p_i"])
     sc = traj.scenario

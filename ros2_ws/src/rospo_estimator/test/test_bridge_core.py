@@ -1,7 +1,7 @@
 """The bridge's resampling: every agent's sample of a frame carries that frame's own velocity."""
 import math
 
-from rospo_estimator.bridge_core import BridgeCore, turret_force
+from rospo_estimator.io.bridge_core import BridgeCore, turret_force
 
 
 def fed(lockstep):

@@ -11,19 +11,19 @@ import math
 from collections import deque
 from collections.abc import Mapping, Sequence
 
-from .average_consensus import AverageConsensus
-from .centroid import CentroidConsensus, agreed_edge
-from .edge import EdgeEstimator
-from .graph import metropolis_weight
-from .mass_fit import MassFit
-from .messages import (CONVERGED_INERTIA, CONVERGED_MASS, CONVERGED_OMEGA, CONVERGED_V_C, CONVERGED_Z_C,
+from rospo_estimator.core.average_consensus import AverageConsensus
+from rospo_estimator.core.centroid import CentroidConsensus, agreed_edge
+from rospo_estimator.core.edge import EdgeEstimator
+from rospo_estimator.core.graph import metropolis_weight
+from rospo_estimator.core.mass_fit import MassFit
+from rospo_estimator.core.messages import (CONVERGED_INERTIA, CONVERGED_MASS, CONVERGED_OMEGA, CONVERGED_V_C, CONVERGED_Z_C,
                        CONVERGED_Z_I, IDENTIFIED_ROTATION, IDENTIFIED_TRANSLATION, NAN, STAGE_CENTROID,
                        STAGE_COM_VELOCITY, STAGE_DIRECTION, STAGE_INERTIA_COM, STAGE_LENGTH, STAGE_MASS,
                        STAGE_MEAN_FORCE, STAGE_RATE, STAGE_RELATIVE_POSITION, STAGE_RELATIVE_VELOCITY,
                        STAGE_TORQUE, Estimate, ExchangeMessage, Measurement)
-from .params import EstimatorParams
-from .planar import rotate
-from .rotation_fit import RotationFit
+from rospo_estimator.core.params import EstimatorParams
+from rospo_estimator.core.planar import rotate
+from rospo_estimator.core.rotation_fit import RotationFit
 
 NAN2 = (NAN, NAN)
 _HISTORY = 64   # own velocities kept for pairing with late neighbour messages

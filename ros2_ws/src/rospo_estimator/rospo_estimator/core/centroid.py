@@ -7,7 +7,7 @@ uses the same agreed value (z_ij - z_ji)/2 from the pair it and its neighbour se
 turns with the load, the state is turned by omega*Ts every sample; without that, one consensus
 step per sample lags the rotation by about omega Ts / (1 - lambda_2(W)) radians.
 """
-from .planar import Vec, rotate
+from rospo_estimator.core.planar import Vec, rotate
 
 
 def agreed_edge(own: Vec, theirs: Vec, omega: float, lag: float) -> Vec:

@@ -15,7 +15,7 @@ robot j computes z_ji = -z_ij and omega_ji = omega_ij exactly, to the last bit.
 import math
 from collections import deque
 
-from .planar import Vec, rotate
+from rospo_estimator.core.planar import Vec, rotate
 
 _NOISE_GAIN = 0.01     # per sample, of the running estimate of z_ij dot's noise
 

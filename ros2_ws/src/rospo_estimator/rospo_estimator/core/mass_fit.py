@@ -9,9 +9,9 @@ wheel friction. Friction columns enter only when the data call for them (`least_
 import math
 
 
-from .friction import SPEED_EPS, smooth_sign
-from .least_squares import Fit, NestedLeastSquares
-from .windowed import WindowedIntegrals
+from rospo_estimator.core.friction import SPEED_EPS, smooth_sign
+from rospo_estimator.core.least_squares import Fit, NestedLeastSquares
+from rospo_estimator.core.windowed import WindowedIntegrals
 
 # Column counts of the candidate models: m; then viscous; then Coulomb.
 MODELS = {"none": (1,), "viscous": (2,), "viscous_coulomb": (3,), "auto": (1, 2, 3)}

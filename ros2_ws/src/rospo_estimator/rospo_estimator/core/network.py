@@ -5,10 +5,10 @@ sample k it holds, from each neighbour, the message that neighbour sent after sa
 """
 from collections.abc import Iterable, Sequence
 
-from .agent import AgentEstimator
-from .graph import Graph, GraphError
-from .messages import Estimate, ExchangeMessage, Measurement
-from .params import EstimatorParams
+from rospo_estimator.core.agent import AgentEstimator
+from rospo_estimator.core.graph import Graph, GraphError
+from rospo_estimator.core.messages import Estimate, ExchangeMessage, Measurement
+from rospo_estimator.core.params import EstimatorParams
 
 
 class NetworkRunner:

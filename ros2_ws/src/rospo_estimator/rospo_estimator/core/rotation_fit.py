@@ -12,9 +12,9 @@ import math
 
 import numpy as np
 
-from .friction import RATE_EPS, smooth_sign
-from .least_squares import Fit, NestedLeastSquares
-from .windowed import WindowedIntegrals
+from rospo_estimator.core.friction import RATE_EPS, smooth_sign
+from rospo_estimator.core.least_squares import Fit, NestedLeastSquares
+from rospo_estimator.core.windowed import WindowedIntegrals
 
 # Column counts of the candidate models: J and c; then viscous; then Coulomb.
 MODELS = {"none": (3,), "viscous": (4,), "viscous_coulomb": (5,), "auto": (3, 4, 5)}

@@ -8,8 +8,8 @@ random connected), operator style, friction law and noise level from its seed al
 import math
 import random
 
-from .friction_laws import FrictionLaw
-from .scenario import OPERATOR_STYLES, THRUST_COEFFICIENT, Friction, Noise, Operator, Scenario
+from rospo_estimator.sim.friction_laws import FrictionLaw
+from rospo_estimator.sim.scenario import OPERATOR_STYLES, THRUST_COEFFICIENT, Friction, Noise, Operator, Scenario
 
 RATES_HZ = (50.0, 100.0, 200.0, 250.0, 500.0)
 GRAPH_KINDS = ("path", "ring", "star", "random")

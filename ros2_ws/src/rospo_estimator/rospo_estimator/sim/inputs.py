@@ -1,6 +1,6 @@
 """Per-robot measurements of a simulated trajectory, as the bridge would hand them to the agents."""
-from ..core.messages import Measurement
-from .platform import Trajectory, measured_forces
+from rospo_estimator.core.messages import Measurement
+from rospo_estimator.sim.platform import Trajectory, measured_forces
 
 
 def agent_samples(traj: Trajectory, agents=None) -> list[dict[int, Measurement]]:

@@ -7,14 +7,14 @@ import math
 
 import numpy as np
 
-from ..core.graph import Graph
-from ..core.messages import CONVERGED_INERTIA, CONVERGED_MASS, CONVERGED_Z_C
-from ..core.network import NetworkRunner
-from ..core.params import EstimatorParams
-from ..oracle import oracle_errors
-from .inputs import agent_samples
-from .platform import PlatformSimulator
-from .scenario import Scenario
+from rospo_estimator.core.graph import Graph
+from rospo_estimator.core.messages import CONVERGED_INERTIA, CONVERGED_MASS, CONVERGED_Z_C
+from rospo_estimator.core.network import NetworkRunner
+from rospo_estimator.core.params import EstimatorParams
+from rospo_estimator.oracle import oracle_errors
+from rospo_estimator.sim.inputs import agent_samples
+from rospo_estimator.sim.platform import PlatformSimulator
+from rospo_estimator.sim.scenario import Scenario
 
 # (mass, inertia, z_C) targets per noise class: noise-free 1 %, 1 %, 5 mm; lab 5 %, 5 %, 2 cm.
 TARGETS = {"none": (0.01, 0.01, 0.005), "lab": (0.05, 0.05, 0.02), "heavy": (0.05, 0.05, 0.02)}

@@ -5,7 +5,7 @@
 import math
 import random
 
-from .scenario import Operator
+from rospo_estimator.sim.scenario import Operator
 
 
 def _smoothstep(s: float) -> tuple[float, float]:

@@ -13,8 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .operator import Reference
-from .scenario import Scenario
+from rospo_estimator.sim.operator import Reference
+from rospo_estimator.sim.scenario import Scenario
 
 MAX_SUBSTEP = 1e-3     # s
 

@@ -1,6 +1,6 @@
 """The simulator's truth as an evaluation reference."""
-from ..evaluation import Reference
-from .platform import Trajectory
+from rospo_estimator.evaluation import Reference
+from rospo_estimator.sim.platform import Trajectory
 
 
 def truth_reference(traj: Trajectory) -> Reference:

@@ -6,7 +6,7 @@ member of the randomized family in `generator.py`; the estimator is judged on th
 import math
 from dataclasses import dataclass, field, replace
 
-from .friction_laws import NO_FRICTION, FrictionLaw
+from rospo_estimator.sim.friction_laws import NO_FRICTION, FrictionLaw
 
 HZ_TO_RAD_S = 2.0 * math.pi
 THESIS_THRUST_COEFFICIENT_HZ = 6.5e-4                       # N / Hz^2 (thesis section 3.4.3)

@@ -29,7 +29,7 @@ def _msg_dir() -> Path:
         from ament_index_python.packages import get_package_share_directory
         return Path(get_package_share_directory("rospo_msgs")) / "msg"
     except Exception:            # outside a ROS environment: the source tree
-        return Path(__file__).resolve().parents[2] / "rospo_msgs" / "msg"
+        return Path(__file__).resolve().parents[3] / "rospo_msgs" / "msg"
 
 
 _TYPESTORE = None
@@ -100,7 +100,7 @@ def bag_topics(path) -> dict[str, str]:
 
 def estimate_from_msg(m):
     """A core Estimate from a LoadEstimate, whether rosbags' or rclpy's (same field names)."""
-    from .core.messages import Estimate
+    from rospo_estimator.core.messages import Estimate
     return Estimate(agent_id=m.agent_id, sample=m.sample, stamp_ns=stamp_ns(m.header), mass=m.mass,
                     inertia=m.inertia, z_i=(m.z_i.x, m.z_i.y), z_c=(m.z_c.x, m.z_c.y), omega=m.omega,
                     v_c=(m.v_c.x, m.v_c.y), stages_ready=m.stages_ready, rejected_samples=m.rejected_samples,

@@ -5,7 +5,7 @@ from pathlib import Path
 
 import yaml
 
-from .core.graph import Graph, GraphError
+from rospo_estimator.core.graph import Graph, GraphError
 
 
 class ConfigError(ValueError):

@@ -5,10 +5,10 @@ from pathlib import Path
 
 import numpy as np
 
-from . import bags
-from .core.messages import Estimate
-from .evaluation import Reference, agent_metrics, estimate_arrays, spread
-from .experiment import Experiment
+from rospo_estimator.io import bags
+from rospo_estimator.core.messages import Estimate
+from rospo_estimator.evaluation import Reference, agent_metrics, estimate_arrays, spread
+from rospo_estimator.io.experiment import Experiment
 
 QUANTITIES = ("mass", "inertia", "z_c", "z_i", "omega", "v_c")
 

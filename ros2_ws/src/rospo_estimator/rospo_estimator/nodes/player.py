@@ -15,8 +15,8 @@ from rosbags.rosbag2 import Reader
 
 from rospo_msgs.msg import LoadEstimate
 
-from . import qos
-from .ros_convert import estimate_from_ros
+from rospo_estimator.nodes import qos
+from rospo_estimator.nodes.convert import estimate_from_ros
 
 GIVE_UP_S = 20.0   # lockstep: no agent progressed for this long, something is broken
 

@@ -1,82 +1,16 @@
 """`scripts/rospo`: simulate, run offline, play through the ROS graph, evaluate, inspect topics."""
 import argparse
-import sys
 import time
 from pathlib import Path
-from typing import NoReturn
 
-import numpy as np
-
-
-def _fail(message: str) -> NoReturn:
-    print(f"rospo: {message}", file=sys.stderr)
-    raise SystemExit(2)
-
-
-def _sample_time(stamps_ns: np.ndarray) -> float:
-    if len(stamps_ns) < 2:
-        _fail("the experiment has fewer than two samples")
-    return float(np.median(np.diff(stamps_ns))) * 1e-9
-
-
-def load_setup(bag, platform_path, graph_path):
-    from .experiment import ExperimentError, check_bag
-    from .files import ConfigError, load_graph, load_platform
-    try:
-        platform = load_platform(platform_path)
-        graph = load_graph(graph_path)
-        if sorted(graph.agents) != list(range(1, len(platform.turrets) + 1)):
-            raise ConfigError(f"{graph_path}: agents {list(graph.agents)} do not match the "
-                              f"{len(platform.turrets)} turrets of {platform_path} (agent k drives turret k)")
-        check_bag(bag, platform)
-    except (ConfigError, ExperimentError) as exc:
-        _fail(str(exc))
-    return platform, graph
-
-
-def truth_path(bag, truth=None) -> Path | None:
-    """The truth file a run will be scored against, checked before the run starts."""
-    from .report import TruthError, check_truth_file
-    path = Path(truth) if truth else Path(bag).parent / "truth.npz"
-    if not path.exists():
-        if truth:
-            _fail(f"{path}: no such truth file")
-        return None
-    try:
-        check_truth_file(path)
-    except TruthError as exc:
-        _fail(f"{exc} (move it away, or pass --truth with a simulator truth.npz)")
-    return path
-
-
-def reference_for(bag, exp, platform, agents, truth=None):
-    from .report import mocap_reference, truth_file_reference
-    truth = truth_path(bag, truth)
-    if truth is not None:
-        try:
-            return truth_file_reference(truth, exp.stamps_ns, agents), f"simulator truth {truth}"
-        except ValueError as exc:
-            _fail(str(exc))
-    return (mocap_reference(exp, platform.reference_mass, platform.reference_inertia, agents),
-            "motion-capture poses and platform file (thesis 3.4)")
-
-
-def estimator_params(args, num_agents: int, sample_time: float):
-    from .core.params import EstimatorParams
-    from .params_io import params_file_overrides, parse_overrides
-    try:
-        overrides = params_file_overrides(args.params) if args.params else {}
-        overrides.update(parse_overrides(args.param))
-        return EstimatorParams(num_agents=num_agents, sample_time=sample_time, **overrides)
-    except (ValueError, TypeError, OSError) as exc:
-        _fail(str(exc))
+from rospo_estimator.cli.common import _fail, _sample_time, estimator_params, load_setup, reference_for, truth_path
 
 
 def cmd_simulate(args) -> None:
-    from .experiment import write_experiment
-    from .sim.platform import PlatformSimulator
-    from .sim.generator import scenario
-    from .sim.scenario import SCENARIOS
+    from rospo_estimator.io.experiment import write_experiment
+    from rospo_estimator.sim.platform import PlatformSimulator
+    from rospo_estimator.sim.generator import scenario
+    from rospo_estimator.sim.scenario import SCENARIOS
     if args.scenario in SCENARIOS:
         sc = SCENARIOS[args.scenario]
     elif args.scenario.startswith("gen_") and args.scenario[4:].isdigit():
@@ -99,9 +33,9 @@ def cmd_simulate(args) -> None:
 
 def cmd_offline(args) -> None:
     """The in-process network runner on a bag: the reference the ROS graph is checked against."""
-    from .core.network import NetworkRunner
-    from .experiment import read_experiment
-    from .report import evaluate, summary_table, write_estimates
+    from rospo_estimator.core.network import NetworkRunner
+    from rospo_estimator.io.experiment import read_experiment
+    from rospo_estimator.cli.report import evaluate, summary_table, write_estimates
     platform, graph = load_setup(args.bag, args.platform, args.graph)
     truth_path(args.bag, args.truth)
     exp = read_experiment(args.bag, platform, graph)
@@ -127,8 +61,8 @@ def cmd_offline(args) -> None:
 
 
 def cmd_evaluate(args) -> None:
-    from .experiment import read_experiment
-    from .report import align, evaluate, read_estimates, summary_table
+    from rospo_estimator.io.experiment import read_experiment
+    from rospo_estimator.cli.report import align, evaluate, read_estimates, summary_table
     platform, graph = load_setup(args.bag, args.platform, args.graph)
     exp = read_experiment(args.bag, platform, graph)
     run = Path(args.run)
@@ -181,10 +115,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", help="where metrics.json and plots go (default: the run directory)")
     p.set_defaults(func=cmd_evaluate)
     try:
-        from . import cli_ros
+        from rospo_estimator.cli import ros as cli_ros
         cli_ros.add_commands(sub, _common, _params)
     except ImportError as exc:         # rclpy absent: offline commands still work
-        if "rclpy" not in str(exc) and "cli_ros" not in str(exc):
+        if "rclpy" not in str(exc) and "cli.ros" not in str(exc):
             raise
     return parser
 

@@ -12,7 +12,7 @@ os.environ.setdefault("MAVLINK20", "1")     # before pymavlink is imported
 
 from pymavlink import mavutil  # noqa: E402
 
-from .files import ConfigError, MavlinkMap, Platform  # noqa: E402
+from rospo_estimator.io.files import ConfigError, MavlinkMap, Platform  # noqa: E402
 
 RPM_TO_RAD_S = 2.0 * math.pi / 60.0
 

@@ -15,11 +15,11 @@ from rclpy.parameter import Parameter
 
 from rospo_msgs.msg import Exchange, LoadEstimate
 
-from . import qos
-from .core.agent import AgentEstimator
-from .core.params import EstimatorParams
-from .node_util import declare_estimator_params, parameter_from_args, required, run
-from .ros_convert import estimate_to_ros, exchange_from_ros, exchange_to_ros, measurement, to_ns
+from rospo_estimator.nodes import qos
+from rospo_estimator.core.agent import AgentEstimator
+from rospo_estimator.core.params import EstimatorParams
+from rospo_estimator.nodes.util import declare_estimator_params, parameter_from_args, required, run
+from rospo_estimator.nodes.convert import estimate_to_ros, exchange_from_ros, exchange_to_ros, measurement, to_ns
 
 
 def default_name(args=None) -> str:

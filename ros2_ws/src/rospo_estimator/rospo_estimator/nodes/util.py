@@ -6,7 +6,7 @@ import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.parameter import Parameter
 
-from .core.params import EstimatorParams
+from rospo_estimator.core.params import EstimatorParams
 
 
 def declare_estimator_params(node, skip=("num_agents", "sample_time")) -> dict:

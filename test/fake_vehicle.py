@@ -12,7 +12,7 @@ os.environ.setdefault("MAVLINK20", "1")
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2  # noqa: E402
 
-from .files import MavlinkMap  # noqa: E402
+from rospo_estimator.io.files import MavlinkMap  # noqa: E402
 
 DEFAULT_MAP = MavlinkMap(esc=(1, 2, 3, 4), servo_channel=(1, 2, 3, 4), servo_pwm_zero=(1500.0,) * 4,
                          servo_rad_per_us=(math.pi / 500.0,) * 4)
@@ -72,8 +72,8 @@ def stream(stamps_ns, rotor, servo, yaw, m: MavlinkMap = DEFAULT_MAP, udp=None, 
 
 def motion_from_bag(bag, platform):
     """Grid stamps and the rotor speeds, servo angles and yaw the bag's JointState path sees."""
-    from . import bags
-    from .bridge_core import rotor_joint, servo_joint, yaw_from_quaternion
+    from rospo_estimator.io import bags
+    from rospo_estimator.io.bridge_core import rotor_joint, servo_joint, yaw_from_quaternion
     joints, yaws, grid = {}, {}, []
     first = bags.turret_twist(platform.turrets[0])
     for topic, _, msg in bags.read_messages(bag, {bags.JOINT_STATES, bags.PLATFORM_POSE, first}):
@@ -93,7 +93,7 @@ def motion_from_bag(bag, platform):
 
 def main(argv=None) -> None:
     import argparse
-    from .files import load_platform
+    from rospo_estimator.io.files import load_platform
     parser = argparse.ArgumentParser(description="Fake ArduPilot vehicle replaying an experiment's actuators")
     parser.add_argument("bag")
     parser.add_argument("--platform", required=True)

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .cli import _fail, _sample_time, estimator_params, load_setup, reference_for, truth_path
+from rospo_estimator.cli.common import _fail, _sample_time, estimator_params, load_setup, reference_for, truth_path
 
 ROOT = Path(__file__).resolve()
 BUNDLED = "rospo_noisy"
@@ -54,10 +54,11 @@ def play(bag, platform_path, graph_path, out, lockstep: bool, rate: float, args,
     waited for on the graph like the others."""
     from rospo_bringup.launcher import Launched, node_specs
 
-    from . import bags, player as player_mod
-    from .experiment import read_experiment
-    from .params_io import parse_overrides
-    from .report import align, evaluate, summary_table, write_estimates
+    from rospo_estimator.io import bags
+    from rospo_estimator.nodes import player as player_mod
+    from rospo_estimator.io.experiment import read_experiment
+    from rospo_estimator.io.params import parse_overrides
+    from rospo_estimator.cli.report import align, evaluate, summary_table, write_estimates
 
     platform, graph = load_setup(bag, platform_path, graph_path)
     truth_path(bag, getattr(args, "truth", None))           # a wrong truth file fails now, not after the run
@@ -141,7 +142,7 @@ def _write_raw(path, recorded) -> None:
     from rosbags.rosbag2 import Writer
     from rosbags.rosbag2.writer import StoragePlugin
 
-    from .bags import typestore
+    from rospo_estimator.io.bags import typestore
     store = typestore()
     with Writer(Path(path), version=9, storage_plugin=StoragePlugin.MCAP) as writer:
         conns = {}
@@ -191,7 +192,7 @@ def cmd_demo(args) -> None:
 def cmd_topics(args) -> None:
     import rclpy
 
-    from .player import message_class
+    from rospo_estimator.nodes.player import message_class
     rclpy.init()
     node = rclpy.create_node("rospo_topics")
     counts, subs = {}, []
@@ -247,7 +248,7 @@ def _fields(msg, prefix=""):
 def cmd_echo(args) -> None:
     import rclpy
 
-    from .player import message_class
+    from rospo_estimator.nodes.player import message_class
     rclpy.init()
     node = rclpy.create_node("rospo_echo")
     try:

@@ -1,8 +1,8 @@
 """Bare rclpy relays with the graph's topics, types, QoS and lockstep rule, but no estimator:
 the middleware's own cost, for scripts/bench_graph to set beside rospo's.
 
-    python -m rospo_estimator.relay_bench bridge N
-    python -m rospo_estimator.relay_bench agent ID NEIGHBOUR[,NEIGHBOUR...]
+    python scripts/relay_bench.py bridge N
+    python scripts/relay_bench.py agent ID NEIGHBOUR[,NEIGHBOUR...]
 """
 import sys
 
@@ -12,8 +12,8 @@ from sensor_msgs.msg import JointState
 
 from rospo_msgs.msg import Exchange, LoadEstimate
 
-from . import qos
-from .node_util import spin
+from rospo_estimator.nodes import qos
+from rospo_estimator.nodes.util import spin
 
 
 def bridge(n: int):

@@ -4,7 +4,7 @@ import math
 
 import yaml
 
-from .core.params import EstimatorParams
+from rospo_estimator.core.params import EstimatorParams
 
 
 def coerce(name: str, text):

@@ -9,11 +9,11 @@ from pathlib import Path
 
 import numpy as np
 
-from . import bags
-from .bridge_core import BridgeCore, Stream, rotor_joint, servo_joint, yaw_from_quaternion
-from .core.graph import Graph
-from .core.messages import Measurement
-from .files import Platform, graph_yaml, platform_yaml
+from rospo_estimator.io import bags
+from rospo_estimator.io.bridge_core import BridgeCore, Stream, rotor_joint, servo_joint, yaw_from_quaternion
+from rospo_estimator.core.graph import Graph
+from rospo_estimator.core.messages import Measurement
+from rospo_estimator.io.files import Platform, graph_yaml, platform_yaml
 
 
 class ExperimentError(ValueError):

@@ -12,11 +12,12 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 
-from . import bags, qos
-from .bridge_core import BridgeCore
-from .files import ConfigError, load_platform
-from .node_util import required, run
-from .ros_convert import stamp_header, to_ns
+from rospo_estimator.io import bags
+from rospo_estimator.nodes import qos
+from rospo_estimator.io.bridge_core import BridgeCore
+from rospo_estimator.io.files import ConfigError, load_platform
+from rospo_estimator.nodes.util import required, run
+from rospo_estimator.nodes.convert import stamp_header, to_ns
 
 
 class BridgeNode(Node):
@@ -49,7 +50,7 @@ class BridgeNode(Node):
             self.create_subscription(JointState, bags.JOINT_STATES, self._on_joints, in_qos)
             self.create_subscription(PoseStamped, bags.PLATFORM_POSE, self._on_pose, in_qos)
         else:
-            from .mavlink_source import MavlinkSource
+            from rospo_estimator.io.mavlink import MavlinkSource
             try:
                 self.mavlink = MavlinkSource(url, p)
             except (ConfigError, OSError, ValueError) as exc:

@@ -4,8 +4,8 @@ from geometry_msgs.msg import TwistStamped, WrenchStamped
 
 from rospo_msgs.msg import Exchange, LoadEstimate
 
-from .bags import estimate_from_msg
-from .core.messages import Estimate, ExchangeMessage, Measurement
+from rospo_estimator.io.bags import estimate_from_msg
+from rospo_estimator.core.messages import Estimate, ExchangeMessage, Measurement
 
 NS = 1_000_000_000
 

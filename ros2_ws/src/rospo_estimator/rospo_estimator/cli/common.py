@@ -1,0 +1,71 @@
+"""What the commands share: one-line failures, the checked set-up of an experiment, the
+reference it is scored against, the estimator parameters."""
+import sys
+from pathlib import Path
+from typing import NoReturn
+
+import numpy as np
+
+
+def _fail(message: str) -> NoReturn:
+    print(f"rospo: {message}", file=sys.stderr)
+    raise SystemExit(2)
+
+
+def _sample_time(stamps_ns: np.ndarray) -> float:
+    if len(stamps_ns) < 2:
+        _fail("the experiment has fewer than two samples")
+    return float(np.median(np.diff(stamps_ns))) * 1e-9
+
+
+def load_setup(bag, platform_path, graph_path):
+    from rospo_estimator.io.experiment import ExperimentError, check_bag
+    from rospo_estimator.io.files import ConfigError, load_graph, load_platform
+    try:
+        platform = load_platform(platform_path)
+        graph = load_graph(graph_path)
+        if sorted(graph.agents) != list(range(1, len(platform.turrets) + 1)):
+            raise ConfigError(f"{graph_path}: agents {list(graph.agents)} do not match the "
+                              f"{len(platform.turrets)} turrets of {platform_path} (agent k drives turret k)")
+        check_bag(bag, platform)
+    except (ConfigError, ExperimentError) as exc:
+        _fail(str(exc))
+    return platform, graph
+
+
+def truth_path(bag, truth=None) -> Path | None:
+    """The truth file a run will be scored against, checked before the run starts."""
+    from rospo_estimator.cli.report import TruthError, check_truth_file
+    path = Path(truth) if truth else Path(bag).parent / "truth.npz"
+    if not path.exists():
+        if truth:
+            _fail(f"{path}: no such truth file")
+        return None
+    try:
+        check_truth_file(path)
+    except TruthError as exc:
+        _fail(f"{exc} (move it away, or pass --truth with a simulator truth.npz)")
+    return path
+
+
+def reference_for(bag, exp, platform, agents, truth=None):
+    from rospo_estimator.cli.report import mocap_reference, truth_file_reference
+    truth = truth_path(bag, truth)
+    if truth is not None:
+        try:
+            return truth_file_reference(truth, exp.stamps_ns, agents), f"simulator truth {truth}"
+        except ValueError as exc:
+            _fail(str(exc))
+    return (mocap_reference(exp, platform.reference_mass, platform.reference_inertia, agents),
+            "motion-capture poses and platform file (thesis 3.4)")
+
+
+def estimator_params(args, num_agents: int, sample_time: float):
+    from rospo_estimator.core.params import EstimatorParams
+    from rospo_estimator.io.params import params_file_overrides, parse_overrides
+    try:
+        overrides = params_file_overrides(args.params) if args.params else {}
+        overrides.update(parse_overrides(args.param))
+        return EstimatorParams(num_agents=num_agents, sample_time=sample_time, **overrides)
+    except (ValueError, TypeError, OSError) as exc:
+        _fail(str(exc))
