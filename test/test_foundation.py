@@ -116,7 +116,7 @@ def test_launch_files_and_bringup_configs_are_well_formed():
     from rospo_estimator.io.files import load_graph, load_platform
     from rospo_estimator.io.params import params_file_overrides
 
-    bringup = Path(__file__).resolve().parents[1] / "ros2_ws/src/rospo_bringup"
+    bringup = Path(__file__).resolve().parents[1] / "src/rospo_bringup"
     for launch in (bringup / "launch").glob("*.launch.py"):
         py_compile.compile(str(launch), doraise=True)
     graph = load_graph(bringup / "config/rospo_graph.yaml")
@@ -157,7 +157,7 @@ def test_launch_plans_start_what_the_launch_files_promise(tmp_path):
     import pytest
 
     from rospo_bringup import launch_plan
-    bringup = Path(__file__).resolve().parents[1] / "ros2_ws/src/rospo_bringup"
+    bringup = Path(__file__).resolve().parents[1] / "src/rospo_bringup"
     for arguments in (launch_plan.ROSPO_ARGUMENTS, launch_plan.AGENT_ARGUMENTS):
         for name, _, text in arguments:
             assert text and "interfaces.md" not in text, name
