@@ -87,12 +87,11 @@ def test_robots_agree_more_than_they_err(scenario, request):
         assert gap < max(0.5 * mean_error, floor), (name, gap, mean_error)
 
 
-@pytest.mark.parametrize("max_delay, loss, bound", [(1, 0.0, 0.10), (2, 0.02, 0.15)])
+@pytest.mark.parametrize("max_delay, loss, bound", [(1, 0.0, 0.05), (2, 0.02, 0.05)])
 def test_live_semantics_with_late_and_lost_messages(max_delay, loss, bound):
     """Messages late by up to max_delay samples, robots stepping in random order, some messages
-    lost. Up to one sample late (what DDS on loopback does at 100 Hz) the noisy scenario's
-    targets hold; two samples and 2 % loss cost accuracy in J (bound 15 %). Three samples late
-    throughout makes the consensus oscillate (a known limit, see the README)."""
+    lost. Up to two samples late with 2 % loss, the lab-noise targets hold (5 %, 2 cm). Three
+    samples late throughout makes the consensus oscillate (a known limit, see the README)."""
     from rospo_estimator.core.network import LiveNetwork
     traj = simulated("rospo_noisy")
     graph = Graph.build(range(1, 5), traj.scenario.edges)
@@ -103,6 +102,6 @@ def test_live_semantics_with_late_and_lost_messages(max_delay, loss, bound):
         m = agent_metrics(estimate_arrays([r[a] for r in results]), ref, a)
         assert m["mass"]["final_error"] < bound, (a, m["mass"])
         assert m["inertia"]["final_error"] < bound, (a, m["inertia"])
-        assert m["z_c"]["final_error"] < 0.03, (a, m["z_c"])
+        assert m["z_c"]["final_error"] < 0.02, (a, m["z_c"])
         assert m["omega"]["rms_error_last_third"] < 0.05, (a, m["omega"])
         assert results[-1][a].rejected_messages == 0
