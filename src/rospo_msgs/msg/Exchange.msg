@@ -12,3 +12,4 @@ uint32[] edge_ids             # neighbour j of each edge estimate below
 float64[] edge_z              # own z_ij estimate per neighbour, x then y (NaN until known)
 float64[] flow                # running sums of the cascaded consensus: per stage mean-force x, y, torque term
 uint32 team_age               # samples for which every robot's z_i has been settled, as far as this robot knows
+uint32 converged_age          # samples for which every robot's m, J and z_C have been converged, as far as this robot knows

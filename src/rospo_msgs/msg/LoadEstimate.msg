@@ -26,3 +26,5 @@ uint32 converged              # bits: 1 mass, 2 inertia, 4 z_c, 8 z_i, 16 omega,
 uint32 identified             # bits: 1 the rotation fit (J, z_c) is excited, 2 the translation fit (mass) too
 float64[2] friction           # translational viscous (N s/m) and Coulomb (N) friction found; 0 = not called for
 float64[2] rotational_friction   # rotational viscous (N m s) and Coulomb (N m)
+float64 z_norm2_sum           # sum over the team of |z_k|^2, m^2 (consensus), for the control law; NaN before z_i settles
+uint32 team_converged_age     # samples for which every robot's m, J and z_c have been converged (0: not all yet); the closed loop switches on it

@@ -34,8 +34,12 @@ _FRAME_GAIN = 0.1     # ... with this gain per sample
 # z_C is not among them: it turns with the load, and an average consensus of a rotating vector
 # lags it by several centimetres on slow graphs, while every robot's own z_C is already close.
 _AGREED = ("w_rotation", "inertia", "inertia_std", "w_mass", "mass", "mass_std")
-# Then the centroid state, whose network mean must be zero (see stage 5 below).
+# Then the centroid state, whose network mean must be zero (see stage 5 below), and |z_i|^2,
+# whose sum over the team the control law needs (control.py).
 _CENTROID = ("z_x", "z_y")
+_DYNAMICS = CONVERGED_MASS | CONVERGED_INERTIA | CONVERGED_Z_C
+_CHANNELS = 3 + len(_AGREED) + len(_CENTROID) + 1
+_CENTROID_AT = 3 + len(_AGREED)
 
 
 class AgentEstimator:
@@ -55,7 +59,7 @@ class AgentEstimator:
                                        p.length_settle_tol, p.samples(p.length_settle_time))
                       for j in neighbors}
         self.centroid = CentroidConsensus(p.sample_time, p.rotate_centroid)
-        self.consensus = AverageConsensus(3 + len(_AGREED) + len(_CENTROID), p.consensus_order)
+        self.consensus = AverageConsensus(_CHANNELS, p.consensus_order)
         stride = p.samples(p.fit_row_period)
         solve_every = max(1, int(round(p.fit_solve_period / p.fit_row_period)))
         self._fit_args = (p.sample_time, p.samples(p.rotation_window), stride, p.rotation_memory,
@@ -86,9 +90,15 @@ class AgentEstimator:
         self._kinematics_since: int | None = None
         self._own_age = 0                   # samples since our own z_i settled
         self.team_age = 0                   # samples since every robot's did (see _kinematics_settled)
+        self._converged_age = 0             # samples our m, J and z_C have been converged
+        self.converged_age = 0              # ... and every robot's, min-flooded like team_age
         self._centroid_since: int | None = None
         self._centroid_anchor: tuple[int, tuple[float, float]] | None = None
         self._centroid_body: tuple[float, float] | None = None
+
+    def neighbor_states(self) -> dict[int, tuple[int, tuple[float, float]]]:
+        """Each neighbour's degree and velocity, from its newest message (for the excitation)."""
+        return {j: (m.degree, m.velocity) for j, m in self._latest.items()}
 
     # -- inputs ---------------------------------------------------------------------------------
     def _accept_messages(self, inbox: Mapping[int, "ExchangeMessage | Sequence[ExchangeMessage]"]) -> None:
@@ -163,6 +173,8 @@ class AgentEstimator:
         if math.isnan(inertia):
             z_c = NAN2
         converged = self._held(stamp, converged, inertia, mass)
+        self._converged_age = self._converged_age + 1 if converged & _DYNAMICS == _DYNAMICS else 0
+        self.converged_age = min([self._converged_age, *(m.converged_age + 1 for _, m in self._live(stamp))])
         own = self._own
         z_c_std = own.com_std if not math.isnan(z_c[0]) else NAN
         v_c = self._com_velocity(omega, z_i, z_c, measurement.velocity)
@@ -194,7 +206,9 @@ class AgentEstimator:
             rejected_messages=self.rejected_messages,
             mass_std=mass_std, inertia_std=inertia_std, z_c_std=z_c_std,
             converged=converged, identified=own.identified,
-            friction=own.friction, rotational_friction=own.rotational_friction)
+            friction=own.friction, rotational_friction=own.rotational_friction,
+            z_norm2_sum=n * mean[-1] if self._centroid_since is not None else NAN,
+            team_converged_age=self.converged_age)
         message = self._message(k, stamp, measurement.velocity)
         self._sent = message
         self._sent_history.append(message)
@@ -255,8 +269,9 @@ class AgentEstimator:
         torque_term = z_i[0] * fy - z_i[1] * fx + measurement.torque
         degree = len(self.neighbors)
         flows = [(metropolis_weight(degree, theirs.degree), theirs.flow, own_msg.flow) for theirs, own_msg in pairs]
-        mean = self.consensus.step([fx, fy, torque_term, *self._raw, *state], flows)
-        self._centroid_mean = (mean[-2], mean[-1])
+        z_norm2 = z_i[0] * z_i[0] + z_i[1] * z_i[1]
+        mean = self.consensus.step([fx, fy, torque_term, *self._raw, *state, z_norm2], flows)
+        self._centroid_mean = (mean[_CENTROID_AT], mean[_CENTROID_AT + 1])
         return mean
 
     def _kinematics_settled(self, stamp: int, omega: float, z_i) -> bool:
@@ -408,7 +423,7 @@ class AgentEstimator:
             agent_id=self.agent_id, sample=k, stamp_ns=stamp, degree=len(self.neighbors),
             velocity=tuple(velocity), centroid=self.centroid.value, omega=self.omega,
             edge_ids=self.neighbors, edge_z=tuple(edge_z), flow=tuple(self.consensus.flow),
-            team_age=self.team_age)
+            team_age=self.team_age, converged_age=self.converged_age)
 
 
 def _converged_bits(p: EstimatorParams, inertia, inertia_std, com_std, mass, mass_std) -> int:

@@ -44,6 +44,9 @@ class ExchangeMessage:
     # Samples for which every robot's z_i has been settled, as far as this robot knows: the
     # minimum over the team of each robot's settled age less its distance (min-flooding).
     team_age: int = 0
+    # Likewise, samples for which every robot's m, J and z_C have been converged (min-flooded):
+    # the closed loop switches from exciting to the control law on it, all robots together.
+    converged_age: int = 0
 
     def edge(self, neighbor: int) -> tuple[float, float] | None:
         try:
@@ -66,13 +69,14 @@ class ExchangeMessage:
             return "infinite value"
         if self.degree < 1:
             return "degree below 1"
-        if self.team_age < 0:
-            return "negative team_age"
+        if self.team_age < 0 or self.converged_age < 0:
+            return "negative team_age or converged_age"
         return None
 
     def repeated(self, sample: int) -> "ExchangeMessage":
         return ExchangeMessage(self.agent_id, sample, self.stamp_ns, self.degree, self.velocity,
-                               self.centroid, self.omega, self.edge_ids, self.edge_z, self.flow, self.team_age)
+                               self.centroid, self.omega, self.edge_ids, self.edge_z, self.flow, self.team_age,
+                               self.converged_age)
 
 
 # Bits of Estimate.stages_ready: bit s-1 for stage s.
@@ -128,3 +132,8 @@ class Estimate:
     # Friction the fits found (0 where the data did not call for a term; NaN before a fit).
     friction: tuple[float, float] = (NAN, NAN)              # viscous N s/m, Coulomb N
     rotational_friction: tuple[float, float] = (NAN, NAN)   # viscous N m s, Coulomb N m
+    # sum over the team of |z_k|^2, m^2 (one more average consensus): the control law's lambda.
+    z_norm2_sum: float = NAN
+    # Samples for which every robot's m, J and z_C have been converged, as far as this robot
+    # knows (0: some robot's are not, or not yet).
+    team_converged_age: int = 0

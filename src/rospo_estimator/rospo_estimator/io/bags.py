@@ -107,7 +107,9 @@ def estimate_from_msg(m):
                     rejected_messages=m.rejected_messages, mass_std=m.mass_std, inertia_std=m.inertia_std,
                     z_c_std=m.z_c_std, converged=m.converged, identified=m.identified,
                     friction=(float(m.friction[0]), float(m.friction[1])),
-                    rotational_friction=(float(m.rotational_friction[0]), float(m.rotational_friction[1])))
+                    rotational_friction=(float(m.rotational_friction[0]), float(m.rotational_friction[1])),
+                    z_norm2_sum=float(getattr(m, "z_norm2_sum", float("nan"))),
+                    team_converged_age=int(getattr(m, "team_converged_age", 0)))
 
 
 def estimate_message(estimate):
@@ -127,5 +129,6 @@ def estimate_message(estimate):
                inertia_std=float(estimate.inertia_std), z_c_std=float(estimate.z_c_std),
                converged=estimate.converged, identified=estimate.identified,
                friction=np.array(estimate.friction, dtype=np.float64),
-               rotational_friction=np.array(estimate.rotational_friction, dtype=np.float64))
+               rotational_friction=np.array(estimate.rotational_friction, dtype=np.float64),
+               z_norm2_sum=float(estimate.z_norm2_sum), team_converged_age=int(estimate.team_converged_age))
 

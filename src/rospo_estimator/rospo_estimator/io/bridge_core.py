@@ -145,3 +145,55 @@ class BridgeCore:
             rows.append((twist, turret_force(self.k, rotor, servo, self.offsets[i], yaw)))
             self.forces_computed += 1
         return rows
+
+
+# -- the way back: world forces to rotor speeds and servo angles (interfaces.md section 6) --------
+def wrap_angle(a: float) -> float:
+    return math.atan2(math.sin(a), math.cos(a))
+
+
+def turret_command(thrust_coefficient: float, force: tuple[float, float], yaw: float, offset: float,
+                   rotor_speed_max: float = math.inf, servo_range: tuple[float, float] | None = None):
+    """(rotor speed rad/s, servo angle rad, the world force they give): the inverse of
+    turret_force, within the limits. Outside the servo's range the turret points at the nearer
+    end and pushes the component of the force along it (nothing where that is negative); the
+    thrust is capped at k * rotor_speed_max^2."""
+    fx, fy = force
+    c, s = math.cos(yaw), math.sin(yaw)
+    bx, by = c * fx + s * fy, -s * fx + c * fy                  # R(yaw)^T f, platform frame
+    magnitude = math.hypot(bx, by)
+    angle = wrap_angle(math.atan2(by, bx) - offset) if magnitude > 0.0 else 0.0
+    if servo_range is not None:
+        lo, hi = servo_range
+        if not lo <= angle <= hi:
+            nearer = lo if abs(wrap_angle(angle - lo)) < abs(wrap_angle(angle - hi)) else hi
+            magnitude = max(0.0, magnitude * math.cos(angle - nearer))
+            angle = nearer
+    rotor = min(math.sqrt(magnitude / thrust_coefficient), rotor_speed_max)
+    return rotor, angle, turret_force(thrust_coefficient, rotor, angle, offset, yaw)
+
+
+class Actuators:
+    """A platform's turrets on the way back, with their limits."""
+
+    def __init__(self, thrust_coefficient: float, servo_offsets, rotor_speed_max: float = math.inf,
+                 servo_range: tuple[float, float] | None = None):
+        self.k = thrust_coefficient
+        self.offsets = tuple(servo_offsets)
+        self.rotor_speed_max = rotor_speed_max
+        self.servo_range = servo_range
+        self.commands = 0
+        self.saturated = 0              # commands the limits changed by more than 1 %
+
+    def command(self, forces, yaw: float):
+        """([(rotor, servo) per turret], net force error (x, y) = applied - asked)."""
+        out, ex, ey = [], 0.0, 0.0
+        for (fx, fy), offset in zip(forces, self.offsets):
+            rotor, servo, (ax, ay) = turret_command(self.k, (fx, fy), yaw, offset, self.rotor_speed_max,
+                                                    self.servo_range)
+            out.append((rotor, servo))
+            ex, ey = ex + ax - fx, ey + ay - fy
+            self.commands += 1
+            if math.hypot(ax - fx, ay - fy) > 0.01 * math.hypot(fx, fy) + 1e-9:
+                self.saturated += 1
+        return out, (ex, ey)

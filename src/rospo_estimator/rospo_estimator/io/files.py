@@ -1,5 +1,6 @@
 """Platform and graph files (interfaces.md section 2): loaded strictly, with one-line errors."""
 import dataclasses
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -21,6 +22,9 @@ class Platform:
     reference_mass: float | None = None     # evaluation only
     reference_inertia: float | None = None
     mavlink: "MavlinkMap | None" = None
+    # Limits of the way back (interfaces.md section 6): rotor speed, rad/s; servo angle, rad.
+    rotor_speed_max: float = math.inf
+    servo_range: tuple[float, float] | None = None
 
 
 @dataclass(frozen=True)
@@ -30,16 +34,31 @@ class MavlinkMap:
     servo_channel: tuple[int, ...]     # SERVO_OUTPUT_RAW servo<N>_raw, 1-16
     servo_pwm_zero: tuple[float, ...]  # us at servo angle 0
     servo_rad_per_us: tuple[float, ...]
+    # Commands (the bridge's way back) go out as RC_CHANNELS_OVERRIDE: each turret's servo on
+    # its servo_channel (the calibration above, inverted) and its rotor on motor_channel, PWM
+    # linear in the rotor speed from motor_pwm_min (stopped) to motor_pwm_max (rotor_speed_max).
+    motor_channel: tuple[int, ...] = ()
+    motor_pwm_min: float = 1000.0
+    motor_pwm_max: float = 2000.0
 
 
 def _mavlink_map(path, section, n: int) -> MavlinkMap:
-    _check_keys(f"{path}: platform.mavlink", section, {"esc", "servo_channel", "servo_pwm_zero", "servo_rad_per_us"})
+    _check_keys(f"{path}: platform.mavlink", section, {"esc", "servo_channel", "servo_pwm_zero", "servo_rad_per_us",
+                                                      "motor_channel", "motor_pwm_min", "motor_pwm_max"})
     try:
         m = MavlinkMap(tuple(int(v) for v in section["esc"]), tuple(int(v) for v in section["servo_channel"]),
                        tuple(float(v) for v in section["servo_pwm_zero"]),
-                       tuple(float(v) for v in section["servo_rad_per_us"]))
+                       tuple(float(v) for v in section["servo_rad_per_us"]),
+                       tuple(int(v) for v in section.get("motor_channel", ())),
+                       float(section.get("motor_pwm_min", 1000.0)), float(section.get("motor_pwm_max", 2000.0)))
     except KeyError as exc:
         raise ConfigError(f"{path}: platform.mavlink needs '{exc.args[0]}'") from None
+    if m.motor_channel and len(m.motor_channel) != n:
+        raise ConfigError(f"{path}: platform.mavlink.motor_channel has {len(m.motor_channel)} entries for {n} turrets")
+    if not all(1 <= c <= 18 for c in m.motor_channel):
+        raise ConfigError(f"{path}: platform.mavlink.motor_channel must be 1..18, got {list(m.motor_channel)}")
+    if not m.motor_pwm_max > m.motor_pwm_min:
+        raise ConfigError(f"{path}: platform.mavlink.motor_pwm_max must exceed motor_pwm_min")
     for name in ("esc", "servo_channel", "servo_pwm_zero", "servo_rad_per_us"):
         if len(getattr(m, name)) != n:
             raise ConfigError(f"{path}: platform.mavlink.{name} has {len(getattr(m, name))} entries for {n} turrets")
@@ -74,7 +93,8 @@ def load_platform(path) -> Platform:
     if "platform" not in data:
         raise ConfigError(f"{path}: no 'platform' section")
     p = data["platform"]
-    _check_keys(f"{path}: platform", p, {"name", "thrust_coefficient", "turrets", "servo_offsets", "mavlink"})
+    _check_keys(f"{path}: platform", p, {"name", "thrust_coefficient", "turrets", "servo_offsets", "mavlink",
+                                         "rotor_speed_max", "servo_range"})
     try:
         turrets = tuple(str(t) for t in p["turrets"])
         k = float(p["thrust_coefficient"])
@@ -90,7 +110,22 @@ def load_platform(path) -> Platform:
     ref = data.get("reference") or {}
     _check_keys(f"{path}: reference", ref, {"mass", "inertia"})
     mav = _mavlink_map(path, p["mavlink"], len(turrets)) if p.get("mavlink") else None
-    return Platform(str(p.get("name", "rospo")), k, turrets, offsets, ref.get("mass"), ref.get("inertia"), mav)
+    rotor_max = float(p.get("rotor_speed_max", math.inf))
+    if not rotor_max > 0:
+        raise ConfigError(f"{path}: rotor_speed_max must be positive, got {rotor_max}")
+    servo_range = None
+    if p.get("servo_range") is not None:
+        try:
+            lo, hi = (float(v) for v in p["servo_range"])
+        except (TypeError, ValueError):
+            raise ConfigError(f"{path}: servo_range must be [min, max] in rad, got {p['servo_range']!r}") from None
+        if not -math.pi <= lo < hi <= math.pi:
+            raise ConfigError(f"{path}: servo_range must satisfy -pi <= min < max <= pi, got [{lo}, {hi}]")
+        servo_range = (lo, hi)
+    if mav is not None and mav.motor_channel and not math.isfinite(rotor_max):
+        raise ConfigError(f"{path}: platform.mavlink.motor_channel needs rotor_speed_max (the speed at motor_pwm_max)")
+    return Platform(str(p.get("name", "rospo")), k, turrets, offsets, ref.get("mass"), ref.get("inertia"), mav,
+                    rotor_max, servo_range)
 
 
 def load_graph(path) -> Graph:
@@ -108,8 +143,13 @@ def load_graph(path) -> Graph:
 def platform_yaml(platform: Platform) -> str:
     doc = {"platform": {"name": platform.name, "thrust_coefficient": platform.thrust_coefficient,
                         "turrets": list(platform.turrets), "servo_offsets": list(platform.servo_offsets)}}
+    if math.isfinite(platform.rotor_speed_max):
+        doc["platform"]["rotor_speed_max"] = float(platform.rotor_speed_max)
+    if platform.servo_range is not None:
+        doc["platform"]["servo_range"] = list(platform.servo_range)
     if platform.mavlink is not None:
-        doc["platform"]["mavlink"] = {k: list(v) for k, v in dataclasses.asdict(platform.mavlink).items()}
+        doc["platform"]["mavlink"] = {k: list(v) if isinstance(v, tuple) else v
+                                      for k, v in dataclasses.asdict(platform.mavlink).items()}
     if platform.reference_mass is not None:
         doc["reference"] = {"mass": platform.reference_mass, "inertia": platform.reference_inertia}
     return yaml.safe_dump(doc, sort_keys=False)

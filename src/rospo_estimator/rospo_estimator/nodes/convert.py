@@ -43,6 +43,7 @@ def exchange_to_ros(m: ExchangeMessage) -> Exchange:
     msg.edge_z = list(m.edge_z)
     msg.flow = list(m.flow)
     msg.team_age = m.team_age
+    msg.converged_age = m.converged_age
     return msg
 
 
@@ -52,7 +53,7 @@ def exchange_from_ros(msg: Exchange) -> ExchangeMessage:
                            centroid=(float(msg.centroid[0]), float(msg.centroid[1])), omega=msg.omega,
                            edge_ids=tuple(int(i) for i in msg.edge_ids),
                            edge_z=tuple(float(v) for v in msg.edge_z), flow=tuple(float(v) for v in msg.flow),
-                           team_age=int(msg.team_age))
+                           team_age=int(msg.team_age), converged_age=int(msg.converged_age))
 
 
 def estimate_to_ros(e: Estimate) -> LoadEstimate:
@@ -76,6 +77,8 @@ def estimate_to_ros(e: Estimate) -> LoadEstimate:
     msg.identified = e.identified
     msg.friction = list(e.friction)
     msg.rotational_friction = list(e.rotational_friction)
+    msg.z_norm2_sum = e.z_norm2_sum
+    msg.team_converged_age = e.team_converged_age
     return msg
 
 

@@ -118,12 +118,26 @@ class PlatformSimulator:
         return [(fx + x + mu * zy, fy + y - mu * zx) for (fx, fy), (x, y), (zx, zy) in zip(forces, g, zs)]
 
     # -- the run ------------------------------------------------------------------------------
+    def advance(self, state, forces, ts: float):
+        """The state (x, y, yaw, vx, vy, omega) after ts s of world forces held at the contacts."""
+        sub = max(1, math.ceil(ts / MAX_SUBSTEP - 1e-9))
+        h = ts / sub
+        net = (sum(f[0] for f in forces), sum(f[1] for f in forces))
+        # Torque of the held forces about the CoM, for any yaw: c * A - s * B.
+        a_cross = sum(bx * fy - by * fx for (bx, by), (fx, fy) in zip(self.body, forces))
+        b_dot = sum(bx * fx + by * fy for (bx, by), (fx, fy) in zip(self.body, forces))
+        for _ in range(sub):
+            k1 = self._deriv(state, net, a_cross, b_dot)
+            k2 = self._deriv(tuple(x + 0.5 * h * d for x, d in zip(state, k1)), net, a_cross, b_dot)
+            k3 = self._deriv(tuple(x + 0.5 * h * d for x, d in zip(state, k2)), net, a_cross, b_dot)
+            k4 = self._deriv(tuple(x + h * d for x, d in zip(state, k3)), net, a_cross, b_dot)
+            state = tuple(x + (h / 6.0) * (a + 2 * b + 2 * c + d) for x, a, b, c, d in zip(state, k1, k2, k3, k4))
+        return state
+
     def run(self) -> Trajectory:
         sc = self.sc
         steps = int(round(sc.duration * sc.rate_hz)) + 1
         ts = 1.0 / sc.rate_hz
-        sub = max(1, math.ceil(ts / MAX_SUBSTEP - 1e-9))
-        h = ts / sub
         v_d, _, om_d, _ = self.reference(0.0)
         state = (0.0, 0.0, 0.3, v_d[0], v_d[1], om_d)          # initial yaw 0.3 rad
         p_c, yaw, v_c, omega, f_i = [], [], [], [], []
@@ -134,16 +148,7 @@ class PlatformSimulator:
             v_c.append(state[3:5])
             omega.append(state[5])
             f_i.append(forces)
-            net = (sum(f[0] for f in forces), sum(f[1] for f in forces))
-            # Torque of the held forces about the CoM, for any yaw: c * A - s * B.
-            a_cross = sum(bx * fy - by * fx for (bx, by), (fx, fy) in zip(self.body, forces))
-            b_dot = sum(bx * fx + by * fy for (bx, by), (fx, fy) in zip(self.body, forces))
-            for _ in range(sub):
-                k1 = self._deriv(state, net, a_cross, b_dot)
-                k2 = self._deriv(tuple(x + 0.5 * h * d for x, d in zip(state, k1)), net, a_cross, b_dot)
-                k3 = self._deriv(tuple(x + 0.5 * h * d for x, d in zip(state, k2)), net, a_cross, b_dot)
-                k4 = self._deriv(tuple(x + h * d for x, d in zip(state, k3)), net, a_cross, b_dot)
-                state = tuple(x + (h / 6.0) * (a + 2 * b + 2 * c + d) for x, a, b, c, d in zip(state, k1, k2, k3, k4))
+            state = self.advance(state, forces, ts)
         return self._trajectory(np.arange(steps) * ts, np.array(p_c), np.array(yaw), np.array(v_c),
                                 np.array(omega), np.array(f_i))
 

@@ -1,0 +1,200 @@
+"""The closed loop in one process: the simulator's load, driven by the robots' own commands.
+
+Each sample k: the plant's sensors give section 1's quantities (noisy); the bridge turns them
+into every robot's force and contact velocity; the robots estimate and command world forces;
+the bridge's way back turns those into rotor speeds and servo angles within the platform's
+limits; the rotors (with their true, mismatched thrust) push the load over the next sample.
+The ROS graph (`nodes/platform_sim.py`, the bridge, the agents) runs the same steps, message
+for message; and `known_parameter_run` drives a twin of the same plant with the same law fed
+the true m, J, z_C, z_i, v_C and omega, and the true friction: what the law can do at best.
+"""
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from rospo_estimator.core.agent import AgentEstimator
+from rospo_estimator.core.control import (AgentController, ControlParams, LoadModel, Reference, ReferenceFollower,
+                                          robot_force, team_wrench)
+from rospo_estimator.core.graph import Graph
+from rospo_estimator.core.messages import Measurement
+from rospo_estimator.core.params import EstimatorParams
+from rospo_estimator.io.bridge_core import Actuators, turret_force
+from rospo_estimator.sim.plant import Plant, SensorSample
+from rospo_estimator.sim.scenario import Scenario
+
+
+# -- the reference a closed-loop run tracks ----------------------------------------------------
+def _smooth(s: float) -> tuple[float, float]:
+    s = min(1.0, max(0.0, s))
+    return s * s * (3.0 - 2.0 * s), 6.0 * s * (1.0 - s)
+
+
+@dataclass(frozen=True)
+class ReferenceProfile:
+    """Set points (vx, vy, omega) from given fractions of the run, joined by smooth steps of
+    `blend` s: rest while the robots identify the load, then a step in velocity, a turn in
+    place and a combined move; the last two fill the last third, where tracking is scored."""
+    duration: float
+    points: tuple[tuple[float, float, float, float], ...] = (
+        (0.0, 0.0, 0.0, 0.0), (0.5, 0.15, 0.0, 0.0), (0.667, 0.0, 0.0, 0.5), (0.833, -0.1, 0.1, -0.3))
+    blend: float = 1.5
+
+    def __call__(self, t: float) -> Reference:
+        pts = self.points
+        value = list(pts[0][1:])
+        rate = [0.0, 0.0, 0.0]
+        for (_, *prev), (frac, *nxt) in zip(pts, pts[1:]):
+            start = frac * self.duration
+            if t <= start:
+                break
+            s, ds = _smooth((t - start) / self.blend)
+            value = [p + s * (q - p) for p, q in zip(prev, nxt)]
+            rate = [ds / self.blend * (q - p) for p, q in zip(prev, nxt)]
+        return Reference((value[0], value[1]), value[2], (rate[0], rate[1]), rate[2])
+
+
+def measurements(sample: SensorSample, thrust_coefficient: float, agents) -> dict[int, Measurement]:
+    """What the bridge hands robot i (agent i drives turret i)."""
+    out = {}
+    for a in agents:
+        f = turret_force(thrust_coefficient, sample.rotor_speed[a - 1], sample.servo[a - 1], 0.0, sample.yaw)
+        out[a] = Measurement(sample.stamp_ns, sample.v_i[a - 1], f, 0.0)
+    return out
+
+
+# -- the runs ---------------------------------------------------------------------------------
+@dataclass
+class ClosedLoopRecord:
+    t: list = field(default_factory=list)
+    v_c: list = field(default_factory=list)
+    omega: list = field(default_factory=list)
+    reference: list = field(default_factory=list)        # (vx, vy, omega)
+    force_error: list = field(default_factory=list)      # |net applied - net asked|, N
+    torque_error: list = field(default_factory=list)     # applied - asked, about the CoM, N m
+    modes: list = field(default_factory=list)            # per sample: robots tracking
+    estimates: dict = field(default_factory=dict)        # agent -> [(t, m, J, z_c x, z_c y)]
+    switched_at: dict = field(default_factory=dict)      # agent -> t it started tracking
+    saturated_fraction: float = 0.0
+
+    def rms(self, start_fraction: float = 2.0 / 3.0) -> tuple[float, float]:
+        """RMS of the v_C and omega tracking errors over the run from start_fraction on."""
+        t = np.asarray(self.t)
+        keep = t >= start_fraction * t[-1]
+        v, ref, om = np.asarray(self.v_c)[keep], np.asarray(self.reference)[keep], np.asarray(self.omega)[keep]
+        return (float(np.sqrt(np.mean(np.sum((v - ref[:, :2]) ** 2, axis=1)))),
+                float(np.sqrt(np.mean((om - ref[:, 2]) ** 2))))
+
+
+def limits_for(sc: Scenario) -> dict:
+    """The actuator limits a platform for this load would have: thrust for about 0.3 g of the
+    load's weight shared by its robots (a platform file's rotor_speed_max), servos unlimited."""
+    f_max = max(2.0, 0.3 * 9.81 * sc.mass / sc.num_turrets)
+    return {"rotor_speed_max": math.sqrt(f_max / sc.thrust_coefficient)}
+
+
+def excitation_for(sc: Scenario, rotor_speed_max: float) -> ControlParams:
+    """Excitation sized from the platform's actuators, not the load: a tenth of a turret's
+    thrust for the squeeze and for the common push, at most half of it as the regulators see fit."""
+    f_max = sc.thrust_coefficient * rotor_speed_max ** 2
+    return ControlParams(excite_squeeze=0.1 * f_max, excite_push=0.1 * f_max, excite_max=0.5 * f_max)
+
+
+def _torque_about_com(truth: dict, forces) -> float:
+    return sum((px - truth["p_c"][0]) * fy - (py - truth["p_c"][1]) * fx
+               for (px, py), (fx, fy) in zip(truth["p_i"], forces))
+
+
+def closed_loop_run(sc: Scenario, duration: float | None = None, control: ControlParams | None = None,
+                    estimator: EstimatorParams | None = None, profile=None, kill: tuple[int, float] | None = None,
+                    limits: dict | None = None) -> ClosedLoopRecord:
+    """The robots' closed loop on the scenario's plant. kill=(agent, t): that robot stops
+    sending and pushing at t (its turret idles); the others carry on."""
+    duration = duration or sc.duration
+    limits = limits or limits_for(sc)
+    control = control or excitation_for(sc, limits["rotor_speed_max"])
+    graph = Graph.build(range(1, sc.num_turrets + 1), sc.edges)
+    n = len(graph.agents)
+    estimator = estimator or EstimatorParams(num_agents=n, sample_time=1.0 / sc.rate_hz)
+    profile = profile or ReferenceProfile(duration)
+    plant = Plant(sc)
+    actuators = Actuators(sc.thrust_coefficient, [0.0] * n, limits["rotor_speed_max"])
+    agents = {a: AgentEstimator(a, graph.neighbors(a), estimator) for a in graph.agents}
+    controllers = {a: AgentController(a, graph.neighbors(a), n, control) for a in graph.agents}
+    followers = {a: ReferenceFollower() for a in graph.agents}
+    rec = ClosedLoopRecord(estimates={a: [] for a in graph.agents})
+    outbox = {}
+    steps = int(round(duration * sc.rate_hz))
+    for k in range(steps + 1):
+        sample = plant.sense()
+        truth = plant.truth()
+        t = truth["t"]
+        ref = profile(t)
+        dead = kill[0] if kill is not None and t >= kill[1] else None
+        meas = measurements(sample, sc.thrust_coefficient, graph.agents)
+        new_outbox, forces = {}, []
+        for a in graph.agents:
+            if a == dead:
+                forces.append((0.0, 0.0))
+                continue
+            agent = agents[a]
+            inbox = {j: outbox[j] for j in agent.neighbors if j in outbox}
+            message, est = agent.step(meas[a], inbox)
+            new_outbox[a] = message
+            follower = followers[a].update(sample.stamp_ns, ref.velocity, ref.omega)
+            forces.append(controllers[a].command(est, meas[a].velocity, follower, agent.neighbor_states()))
+            if est is not None and k % 10 == 0:
+                rec.estimates[a].append((t, est.mass, est.inertia, *est.z_c))
+        outbox = new_outbox
+        joints, _ = actuators.command(forces, sample.yaw)
+        if dead is not None:
+            joints[dead - 1] = (0.0, 0.0)
+        _record(rec, truth, ref, forces, plant.applied_forces(joints, truth["yaw"]))
+        rec.modes.append(sum(c.mode == "track" for c in controllers.values()))
+        plant.step(joints)
+    rec.switched_at = {a: c.switched_at for a, c in controllers.items()}
+    rec.saturated_fraction = actuators.saturated / max(1, actuators.commands)
+    return rec
+
+
+def _record(rec: ClosedLoopRecord, truth, ref: Reference, asked, applied) -> None:
+    rec.t.append(truth["t"])
+    rec.v_c.append(truth["v_c"])
+    rec.omega.append(truth["omega"])
+    rec.reference.append((ref.velocity[0], ref.velocity[1], ref.omega))
+    rec.force_error.append(math.hypot(sum(f[0] for f in applied) - sum(f[0] for f in asked),
+                                      sum(f[1] for f in applied) - sum(f[1] for f in asked)))
+    rec.torque_error.append(_torque_about_com(truth, applied) - _torque_about_com(truth, asked))
+
+
+def known_parameter_run(sc: Scenario, duration: float | None = None, control: ControlParams | None = None,
+                        profile=None, limits: dict | None = None) -> ClosedLoopRecord:
+    """The same law on a twin of the same plant, fed the truth: m, J, z_C, every z_i, v_C, omega
+    and the friction the plant really has; the same reference (as the robots receive it), the
+    same limits, thrust mismatch and sample-and-hold."""
+    duration = duration or sc.duration
+    limits = limits or limits_for(sc)
+    control = control or excitation_for(sc, limits["rotor_speed_max"])
+    n = sc.num_turrets
+    profile = profile or ReferenceProfile(duration)
+    plant = Plant(sc)
+    actuators = Actuators(sc.thrust_coefficient, [0.0] * n, limits["rotor_speed_max"])
+    follower = ReferenceFollower()
+    no_friction = ControlParams(**{**control.__dict__, "friction_compensation": False})
+    rec = ClosedLoopRecord()
+    for _ in range(int(round(duration * sc.rate_hz)) + 1):
+        truth = plant.truth()
+        ref = profile(truth["t"])
+        got = follower.update(plant.stamp_ns, ref.velocity, ref.omega)
+        z_norm2 = sum(x * x + y * y for x, y in truth["z_i"])
+        model = LoadModel(sc.mass, sc.inertia, truth["z_c"], (0.0, 0.0), z_norm2, truth["v_c"], truth["omega"])
+        fx, fy, tq = team_wrench(model, got, no_friction)
+        rx, ry, rt = plant.true_friction()
+        wrench = (fx - rx, fy - ry, tq - rt)
+        forces = [robot_force(LoadModel(sc.mass, sc.inertia, truth["z_c"], z, z_norm2, truth["v_c"], truth["omega"]),
+                              wrench, n) for z in truth["z_i"]]
+        joints, _ = actuators.command(forces, truth["yaw"])
+        _record(rec, truth, ref, forces, plant.applied_forces(joints, truth["yaw"]))
+        plant.step(joints)
+    rec.saturated_fraction = actuators.saturated / max(1, actuators.commands)
+    return rec

@@ -1,0 +1,325 @@
+"""The decentralized control law on the estimates (thesis 2.3, Petitti et al. 2016), per robot.
+
+    f_i = (m/n) u_c + lambda z_i^perp,   lambda = (J u_w - z_C x (m u_c)) / sum_k |z_k|^2
+    u_c = dv_d + k_v (v_d - v_C),        u_w = dw_d + k_w (w_d - w)
+
+Sum over the team: sum f_i = m u_c (sum z_i = 0), and the torque about the CoM is J u_w. Where
+the estimator found friction, its model (viscous plus Coulomb on v_C and w) is compensated:
+m u_c becomes m u_c + b v_C + c sgn(v_C), J u_w likewise.
+
+Before its estimates are converged a robot cannot justify the law (with a wrong m or J it is a
+different controller, with a wrong z_C a wrong torque). rospo's choice: it *excites*, with a
+pattern that needs no estimate at all, so that the estimator gets the data it needs:
+- a squeeze: every edge (i, j) pushes its two ends opposite, +-a along a world direction that
+  turns at the excitation rate. The forces cancel, the torque about any point does not: like
+  the rotating field of a synchronous motor, it drags the load round at that rate, whatever the
+  geometry (the lengths need omega of one sign);
+- a common push, the same small force on every robot along a direction turning at another rate,
+  so that the CoM accelerates (the mass and z_C need that).
+The push grows while the motion it causes stays below a target (friction nobody measured may
+hold the load still), and shrinks when it overshoots.
+Once every robot's m, J and z_C are flagged converged (the estimator's converged bits, held
+5 s, and min-flooded over the graph like the settling count) all robots switch to the law,
+for good, with m, J and the friction as they were then. Nothing here knows the geometry, the graph beyond the robot's edges, or n beyond
+num_agents.
+"""
+import math
+from dataclasses import dataclass
+
+from rospo_estimator.core.friction import RATE_EPS, SPEED_EPS, smooth_sign
+from rospo_estimator.core.messages import CONVERGED_INERTIA, CONVERGED_MASS, CONVERGED_Z_C, Estimate
+from rospo_estimator.core.planar import rotate
+
+CONVERGED_FOR_CONTROL = CONVERGED_MASS | CONVERGED_INERTIA | CONVERGED_Z_C
+EXCITE, TRACK = "excite", "track"
+
+
+@dataclass(frozen=True)
+class ControlParams:
+    gain_velocity: float = 2.0        # k_v, 1/s
+    gain_rate: float = 4.0            # k_w, 1/s
+    # The excitation before convergence: squeeze force per edge end (N), common push (N), and
+    # the rates at which their directions turn (rad/s); the squeeze's rate ramps up over
+    # excite_ramp s; the speeds the excitation regulates to wobble by +-excite_wobble of
+    # themselves over excite_period s (J needs d omega / dt, m needs d v / dt).
+    excite_squeeze: float = 0.5
+    excite_push: float = 0.1
+    excite_rate: float = 0.5
+    excite_push_rate: float = -1.0
+    excite_ramp: float = 8.0
+    excite_wobble: float = 0.7
+    excite_period: float = 6.0
+    excite_filter: float = 0.5
+    # Friction the user does not know may hold the load still, or nothing may slow it: each
+    # robot regulates its couples so that its edges' ends part at excite_edge_speed (m/s), and
+    # its push so that the centroid (once its own z_i is known) follows a circle in velocity
+    # of radius excite_speed (m/s), turning at excite_push_rate,
+    # never beyond excite_max (N, per robot: the platform's thrust budget).
+    excite_speed: float = 0.3
+    excite_edge_speed: float = 0.25
+    excite_max: float = math.inf
+    friction_compensation: bool = True
+
+    def __post_init__(self):
+        for name in ("gain_velocity", "gain_rate"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"{name} must be positive, got {getattr(self, name)}")
+        for name in ("excite_speed", "excite_edge_speed"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"{name} must be positive, got {getattr(self, name)}")
+        for name in ("excite_squeeze", "excite_push", "excite_ramp"):
+            if not getattr(self, name) >= 0:
+                raise ValueError(f"{name} must be at least 0, got {getattr(self, name)}")
+
+
+@dataclass(frozen=True)
+class Reference:
+    """A twist to track, world frame, with its derivatives (the feed-forward)."""
+    velocity: tuple[float, float] = (0.0, 0.0)
+    omega: float = 0.0
+    acceleration: tuple[float, float] = (0.0, 0.0)
+    angular_acceleration: float = 0.0
+
+
+@dataclass(frozen=True)
+class LoadModel:
+    """What the law needs of the load and of this robot, in the world frame."""
+    mass: float
+    inertia: float
+    z_c: tuple[float, float]
+    z_i: tuple[float, float]
+    z_norm2_sum: float
+    v_c: tuple[float, float]
+    omega: float
+    friction: tuple[float, float] = (0.0, 0.0)              # viscous, Coulomb (translation)
+    rotational_friction: tuple[float, float] = (0.0, 0.0)
+
+
+def team_wrench(model: LoadModel, ref: Reference, p: ControlParams) -> tuple[float, float, float]:
+    """The net force and the torque about the CoM the team must apply."""
+    ucx = ref.acceleration[0] + p.gain_velocity * (ref.velocity[0] - model.v_c[0])
+    ucy = ref.acceleration[1] + p.gain_velocity * (ref.velocity[1] - model.v_c[1])
+    u_w = ref.angular_acceleration + p.gain_rate * (ref.omega - model.omega)
+    fx, fy, tq = model.mass * ucx, model.mass * ucy, model.inertia * u_w
+    if p.friction_compensation:
+        fx, fy, tq = _add_friction(model, fx, fy, tq)
+    return fx, fy, tq
+
+
+def _add_friction(model: LoadModel, fx, fy, tq):
+    """The estimator's friction model (mass_fit.py, rotation_fit.py), cancelled."""
+    b, c = (0.0 if not math.isfinite(v) else v for v in model.friction)
+    br, cr = (0.0 if not math.isfinite(v) else v for v in model.rotational_friction)
+    vx, vy = model.v_c
+    speed = math.hypot(vx, vy)
+    k = c * smooth_sign(speed, SPEED_EPS) / speed if speed > 0.0 else 0.0
+    return (fx + b * vx + k * vx, fy + b * vy + k * vy,
+            tq + br * model.omega + cr * smooth_sign(model.omega, RATE_EPS))
+
+
+def robot_force(model: LoadModel, wrench: tuple[float, float, float], n: int) -> tuple[float, float]:
+    """f_i = F / n + lambda z_i^perp: robot i's share of the team wrench."""
+    fx, fy, tq = wrench
+    zcx, zcy = model.z_c
+    lam = (tq - (zcx * fy - zcy * fx)) / model.z_norm2_sum
+    zx, zy = model.z_i
+    return (fx / n - lam * zy, fy / n + lam * zx)
+
+
+def control_force(model: LoadModel, ref: Reference, p: ControlParams, n: int) -> tuple[float, float]:
+    return robot_force(model, team_wrench(model, ref, p), n)
+
+
+class _SpeedRegulator:
+    """A PI on a speed, in newtons: full `size` at standstill, integral over 2 s, within
+    [low, high] (anti-windup by clamping)."""
+
+    def __init__(self, size: float, target: float, low: float, high: float):
+        self.kp = size / target
+        self.integral = 0.0
+        self.low, self.high = low, high
+
+    def __call__(self, error: float, dt: float) -> float:
+        self.integral = min(self.high, max(self.low, self.integral + 0.5 * self.kp * error * dt))
+        return min(self.high, max(self.low, self.kp * error + self.integral))
+
+
+class Excitation:
+    """The estimate-free excitation of the module docstring; its phases advance with the stamps."""
+
+    def __init__(self, agent_id: int, neighbors, p: ControlParams):
+        self.signs = {j: 1.0 if agent_id < j else -1.0 for j in neighbors}
+        self.p = p
+        self._t = None
+        self._spin = 0.0
+        self._push = 0.0
+        self._edges: dict[int, _SpeedRegulator] = {}
+        self._track: _Tracking | None = None
+
+    def force(self, t: float, velocity, neighbors: dict, degree: int):
+        """neighbors: j -> (its degree, its newest velocity). Per edge, a couple: while the ends
+        hardly move apart, along a world direction turning at excite_rate (it starts the load
+        turning whatever the geometry); then along the ends' relative velocity, which keeps the
+        turn's sense, regulated so that the ends part at excite_edge_speed (wobbling around it:
+        J needs d omega / dt)."""
+        p = self.p
+        dt = 0.0 if self._t is None else max(0.0, t - self._t)
+        self._t = t
+        ramp = min(1.0, t / p.excite_ramp) if p.excite_ramp > 0 else 1.0
+        self._spin += p.excite_rate * ramp * dt
+        self._push += p.excite_push_rate * dt
+        target = p.excite_edge_speed * (1.0 + p.excite_wobble * math.sin(2.0 * math.pi * t / p.excite_period))
+        fx = fy = 0.0
+        for j, sign in self.signs.items():
+            their_degree, theirs = neighbors.get(j, (degree, None))
+            size = p.excite_squeeze / max(degree, their_degree)
+            rel = None if theirs is None else (velocity[0] - theirs[0], velocity[1] - theirs[1])
+            speed = math.hypot(*rel) if rel is not None else 0.0
+            if speed < p.excite_edge_speed / 4.0 and j not in self._edges:
+                a, ux, uy = size, sign * math.cos(self._spin), sign * math.sin(self._spin)
+            elif speed > 0.0:
+                pi = self._edges.get(j)
+                if pi is None:
+                    pi = self._edges[j] = _SpeedRegulator(size, p.excite_edge_speed, -p.excite_max, p.excite_max)
+                    pi.integral = size
+                a, ux, uy = pi(target - speed, dt), rel[0] / speed, rel[1] / speed
+            else:
+                continue
+            fx, fy = fx + a * ux, fy + a * uy
+        b = p.excite_push
+        return (fx + b * math.cos(self._push), fy + b * math.sin(self._push))
+
+    def tracking(self, t: float, velocity, omega: float, z_i, z_norm2_sum: float, n: int):
+        """Once z_i, omega and sum |z_k|^2 are known: the law's own structure (F/n + lambda
+        z_i^perp) with PIs in place of m and J, tracking an exciting twist like an operator's
+        (velocity sines; omega keeps its sign, then swings through zero: J and the friction
+        need both)."""
+        p = self.p
+        dt = 0.0 if self._t is None else max(0.0, t - self._t)
+        self._t = t
+        if self._track is None:
+            scale = math.sqrt(z_norm2_sum)
+            self._track = _Tracking(t, math.copysign(1.0, omega or 1.0),
+                                    _SpeedRegulator(n * p.excite_push, p.excite_speed, -n * p.excite_max, n * p.excite_max),
+                                    _SpeedRegulator(n * p.excite_push, p.excite_speed, -n * p.excite_max, n * p.excite_max),
+                                    _SpeedRegulator(p.excite_squeeze * scale, p.excite_rate,
+                                                    -p.excite_max * scale, p.excite_max * scale))
+        tr = self._track
+        s = t - tr.start
+        a, w1, w2 = p.excite_speed, 2 * math.pi / (0.8 * p.excite_period), 2 * math.pi / (1.2 * p.excite_period)
+        ref_v = (a * math.sin(w1 * s), a * math.sin(w2 * s))
+        r = p.excite_rate
+        ref_w = tr.sign * r * ((1.0 + 0.375 * math.sin(2 * math.pi * s / 7.0)) if s < 20.0 else
+                               math.cos(2 * math.pi * (s - 20.0) / 11.0) + 0.44 * math.sin(2 * math.pi * (s - 20.0) / 3.7))
+        zx, zy = z_i
+        vgx, vgy = velocity[0] + omega * zy, velocity[1] - omega * zx      # the centroid's velocity
+        # Fed back low-passed (over excite_filter s) and gently: forces that follow the
+        # velocity noise would correlate the fits' regressors with their noise.
+        a_lp = min(1.0, dt / p.excite_filter) if p.excite_filter > 0 else 1.0
+        lp = tr.filtered = (vgx, vgy, omega) if tr.filtered is None else tuple(
+            f + a_lp * (x - f) for f, x in zip(tr.filtered, (vgx, vgy, omega)))
+        force_x, force_y = tr.vx(ref_v[0] - lp[0], dt), tr.vy(ref_v[1] - lp[1], dt)
+        lam = tr.w(ref_w - lp[2], dt) / z_norm2_sum
+        return (force_x / n - lam * zy, force_y / n + lam * zx)
+
+
+@dataclass
+class _Tracking:
+    start: float
+    sign: float
+    vx: "_SpeedRegulator"
+    vy: "_SpeedRegulator"
+    w: "_SpeedRegulator"
+    filtered: tuple | None = None
+
+
+class AgentController:
+    """Robot i's force command at each of its samples: excite until converged, then the law."""
+
+    def __init__(self, agent_id: int, neighbors, num_agents: int, params: ControlParams):
+        self.agent_id = agent_id
+        self.n = num_agents
+        self.degree = len(tuple(neighbors))
+        self.params = params
+        self.excitation = Excitation(agent_id, tuple(neighbors), params)
+        self.mode = EXCITE
+        self.switched_at: float | None = None
+        self._t0: int | None = None
+        self._held: tuple | None = None    # m, J, friction at the switch
+        self._z_c: tuple[float, float] | None = None
+        self._z_c_t: float | None = None
+        self._last = (0.0, 0.0)
+
+    def command(self, estimate: Estimate | None, velocity: tuple[float, float], ref: Reference,
+                neighbors: dict | None = None) -> tuple[float, float]:
+        """The world force for this sample; estimate None (a rejected sample) holds the last one."""
+        if estimate is None:
+            return self._last
+        if self._t0 is None:
+            self._t0 = estimate.stamp_ns
+        t = (estimate.stamp_ns - self._t0) * 1e-9
+        if self.mode == EXCITE and _ready(estimate, self.n):
+            self.mode = TRACK
+            self.switched_at = t
+            # m, J and the friction are kept from now on: under the law's feedback the forces
+            # follow the velocity noise, which would bias the fits' regressors (closed-loop
+            # identification); z_C keeps coming from the estimator, which turns it with the load.
+            self._held = (estimate.mass, estimate.inertia, estimate.friction, estimate.rotational_friction)
+        if self.mode == EXCITE:
+            e = estimate
+            if math.isfinite(e.omega + e.z_i[0] + e.z_norm2_sum) and e.z_norm2_sum > 0:
+                force = self.excitation.tracking(t, velocity, e.omega, e.z_i, e.z_norm2_sum, self.n)
+            else:
+                force = self.excitation.force(t, velocity, neighbors or {}, self.degree)
+        else:
+            model = self._model(estimate, velocity, t)
+            force = (0.0, 0.0) if model is None else control_force(model, ref, self.params, self.n)
+        self._last = force
+        return force
+
+    def _model(self, e: Estimate, velocity, t: float) -> LoadModel | None:
+        """The estimates, the last converged m, J, z_C standing in where they went NaN (z_C
+        turned on by omega since)."""
+        omega = e.omega
+        if not (math.isfinite(omega) and math.isfinite(e.z_norm2_sum) and e.z_norm2_sum > 0 and self._held):
+            return None
+        if math.isfinite(e.z_c[0]):
+            self._z_c, self._z_c_t = e.z_c, t
+        elif self._z_c is not None:
+            self._z_c, self._z_c_t = rotate(self._z_c, omega * (t - self._z_c_t)), t
+        else:
+            return None
+        z_c = self._z_c
+        v_c = e.v_c if math.isfinite(e.v_c[0]) else (velocity[0] + omega * (e.z_i[1] + z_c[1]),
+                                                      velocity[1] - omega * (e.z_i[0] + z_c[0]))
+        mass, inertia, friction, rotational_friction = self._held
+        return LoadModel(mass, inertia, z_c, e.z_i, e.z_norm2_sum, v_c, omega, friction, rotational_friction)
+
+
+def _ready(e: Estimate, n: int) -> bool:
+    """Every robot's m, J and z_C converged, as far as the flooded count can tell: a count of
+    n exceeds the graph's diameter, so no robot is still unconverged."""
+    return (e.team_converged_age >= n and (e.converged & CONVERGED_FOR_CONTROL) == CONVERGED_FOR_CONTROL
+            and math.isfinite(e.z_norm2_sum) and math.isfinite(e.mass) and math.isfinite(e.inertia))
+
+
+class ReferenceFollower:
+    """A twist reference as the robots receive it (a TwistStamped stream), with the feed-forward
+    by finite differences of consecutive samples: what a user publishes is enough."""
+
+    def __init__(self):
+        self._last: tuple[int, tuple[float, float], float] | None = None
+        self.value = Reference()
+
+    def update(self, stamp_ns: int, velocity: tuple[float, float], omega: float) -> Reference:
+        last = self._last
+        if last is not None and stamp_ns <= last[0]:
+            return self.value
+        acc, dom = (0.0, 0.0), 0.0
+        if last is not None:
+            dt = (stamp_ns - last[0]) * 1e-9
+            acc = ((velocity[0] - last[1][0]) / dt, (velocity[1] - last[1][1]) / dt)
+            dom = (omega - last[2]) / dt
+        self._last = (stamp_ns, velocity, omega)
+        self.value = Reference(velocity, omega, acc, dom)
+        return self.value
