@@ -20,6 +20,7 @@ setup(
         "console_scripts": [
             "agent = rospo_estimator.nodes.agent:main",
             "bridge = rospo_estimator.nodes.bridge:main",
+            "platform_sim = rospo_estimator.nodes.platform_sim:main",
         ],
     },
 )

@@ -37,7 +37,7 @@ class ReferenceProfile:
     place and a combined move; the last two fill the last third, where tracking is scored."""
     duration: float
     points: tuple[tuple[float, float, float, float], ...] = (
-        (0.0, 0.0, 0.0, 0.0), (0.5, 0.15, 0.0, 0.0), (0.667, 0.0, 0.0, 0.5), (0.833, -0.1, 0.1, -0.3))
+        (0.0, 0.0, 0.0, 0.0), (0.6, 0.15, 0.0, 0.0), (0.733, 0.0, 0.0, 0.5), (0.867, -0.1, 0.1, -0.3))
     blend: float = 1.5
 
     def __call__(self, t: float) -> Reference:

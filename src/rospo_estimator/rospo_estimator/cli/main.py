@@ -9,15 +9,11 @@ from rospo_estimator.cli.common import _fail, _sample_time, estimator_params, lo
 def cmd_simulate(args) -> None:
     from rospo_estimator.io.experiment import write_experiment
     from rospo_estimator.sim.platform import PlatformSimulator
-    from rospo_estimator.sim.generator import scenario
-    from rospo_estimator.sim.scenario import SCENARIOS
-    if args.scenario in SCENARIOS:
-        sc = SCENARIOS[args.scenario]
-    elif args.scenario.startswith("gen_") and args.scenario[4:].isdigit():
-        sc = scenario(int(args.scenario[4:]), noise=args.noise, friction=args.friction)
-    else:
-        _fail(f"unknown scenario {args.scenario!r}; known: {', '.join(SCENARIOS)}, or gen_SEED "
-              f"(a member of the randomized family)")
+    from rospo_estimator.sim.generator import by_name
+    try:
+        sc = by_name(args.scenario, args.noise, args.friction)
+    except ValueError as exc:
+        _fail(str(exc))
     if args.duration:
         sc = sc.with_(duration=args.duration)
     if args.seed is not None:

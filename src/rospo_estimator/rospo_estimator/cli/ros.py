@@ -277,6 +277,8 @@ def cmd_echo(args) -> None:
 
 
 def add_commands(sub, common, params) -> None:
+    from rospo_estimator.cli.closed_loop import add_command
+    add_command(sub)
     p = sub.add_parser("play", help="play an experiment bag through the bridge and one agent process per robot")
     common(p)
     params(p)

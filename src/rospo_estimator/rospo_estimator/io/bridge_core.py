@@ -197,3 +197,64 @@ class Actuators:
             if math.hypot(ax - fx, ay - fy) > 0.01 * math.hypot(fx, fy) + 1e-9:
                 self.saturated += 1
         return out, (ex, ey)
+
+
+class CommandCore:
+    """Every robot's force command for a stamp, to joint commands through the platform's yaw at
+    that stamp. In lockstep a stamp goes out once every robot's command for it is in; live,
+    once they all are or a newer stamp begins, each turret taking its newest command (zero
+    once that is older than `timeout_ns`: a robot that died stops pushing)."""
+
+    def __init__(self, actuators: Actuators, num_turrets: int, lockstep: bool, timeout_ns: int = 500_000_000):
+        self.actuators = actuators
+        self.n = num_turrets
+        self.lockstep = lockstep
+        self.timeout_ns = timeout_ns
+        self.yaw = Stream()
+        self._pending: dict[int, dict[int, tuple[float, float]]] = {}
+        self._newest: list[tuple[int, tuple[float, float]] | None] = [None] * num_turrets
+        self.sent = 0
+        self.rejected = 0
+
+    def force_command(self, index: int, stamp: int, fx: float, fy: float) -> None:
+        if not (math.isfinite(fx) and math.isfinite(fy)):
+            self.rejected += 1
+            return
+        self._pending.setdefault(stamp, {})[index] = (fx, fy)
+        newest = self._newest[index]
+        if newest is None or stamp >= newest[0]:
+            self._newest[index] = (stamp, (fx, fy))
+
+    def resolve(self) -> list[tuple[int, list[tuple[float, float]], tuple[float, float]]]:
+        """(stamp, [(rotor rad/s, servo rad) per turret], net force error) ready to go out."""
+        out = []
+        for stamp in sorted(self._pending):
+            got = self._pending[stamp]
+            complete = len(got) == self.n
+            newer = any(s > stamp for s in self._pending)
+            if not complete and (self.lockstep or not newer):
+                continue
+            yaw = self.yaw.at(stamp)
+            if yaw is None:
+                if self.lockstep and not self.yaw.reached(stamp):
+                    continue
+                del self._pending[stamp]
+                continue
+            forces = []
+            for i in range(self.n):
+                if i in got:
+                    forces.append(got[i])
+                elif self._newest[i] is not None and stamp - self._newest[i][0] <= self.timeout_ns:
+                    forces.append(self._newest[i][1])
+                else:
+                    forces.append((0.0, 0.0))
+            joints, error = self.actuators.command(forces, yaw)
+            out.append((stamp, joints, error))
+            del self._pending[stamp]
+            if not self.lockstep:         # older incomplete stamps are superseded
+                for old in [s for s in self._pending if s < stamp]:
+                    del self._pending[old]
+            self.sent += 1
+        if out:
+            self.yaw.forget_before(out[-1][0])
+        return out

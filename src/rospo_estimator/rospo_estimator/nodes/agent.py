@@ -6,7 +6,14 @@ mode lockstep: sample k is computed once its inputs for k and every neighbour's 
   are in; deterministic, the same as the in-process network runner, bit for bit.
 mode live: each input sample is computed as it completes, with the newest neighbour messages;
   late, lost or missing neighbours are survived (the core leaves a silent neighbour out).
+
+With -p control:=true the robot also closes the loop (interfaces.md section 6): /rospo/reference
+(TwistStamped, world) in, /agent_<i>/force_command (WrenchStamped, world) out for every input
+sample, from core/control.py: the estimate-free excitation until every robot has converged,
+then the control law on the estimates.
 """
+import dataclasses
+import math
 from collections import deque
 
 from geometry_msgs.msg import TwistStamped, WrenchStamped
@@ -17,9 +24,13 @@ from rospo_msgs.msg import Exchange, LoadEstimate
 
 from rospo_estimator.nodes import qos
 from rospo_estimator.core.agent import AgentEstimator
+from rospo_estimator.core.control import AgentController, ControlParams, ReferenceFollower
 from rospo_estimator.core.params import EstimatorParams
 from rospo_estimator.nodes.util import declare_estimator_params, parameter_from_args, required, run
-from rospo_estimator.nodes.convert import estimate_to_ros, exchange_from_ros, exchange_to_ros, measurement, to_ns
+from rospo_estimator.nodes.convert import (estimate_to_ros, exchange_from_ros, exchange_to_ros, measurement,
+                                           stamp_header, to_ns)
+
+REFERENCE = "/rospo/reference"
 
 
 def default_name(args=None) -> str:
@@ -71,9 +82,20 @@ class AgentNode(Node):
         for j in self.core.neighbors:
             self.create_subscription(Exchange, f"/agent_{j}/exchange",
                                      lambda msg, j=j: self._on_exchange(j, msg), in_qos)
+        self.controller = None
+        if self.declare_parameter("control", False).value:
+            try:
+                control = ControlParams(**{f.name: self.declare_parameter(f.name, f.default).value
+                                           for f in dataclasses.fields(ControlParams)})
+            except (ValueError, TypeError) as exc:
+                raise SystemExit(f"agent {agent_id}: {exc}") from None
+            self.controller = AgentController(agent_id, self.core.neighbors, num_agents, control)
+            self.reference = ReferenceFollower()
+            self._command_pub = self.create_publisher(WrenchStamped, f"/agent_{agent_id}/force_command", pub_qos)
+            self.create_subscription(TwistStamped, REFERENCE, self._on_reference, in_qos)
         ts = f"Ts {sample_time:g} s" if sample_time else f"Ts from the first {_INFER_SAMPLES} input stamps"
         self.get_logger().info(f"agent {agent_id}: neighbours {list(self.core.neighbors)} of {num_agents}, "
-                               f"mode {self.mode}, {ts}")
+                               f"mode {self.mode}, {ts}" + (", control on" if self.controller else ""))
 
     # -- inputs ---------------------------------------------------------------------------------
     def _on_twist(self, msg: TwistStamped) -> None:
@@ -94,6 +116,11 @@ class AgentNode(Node):
                     for old in [s for s in table if s < stamp]:
                         del table[old]
             self._advance()
+
+    def _on_reference(self, msg: TwistStamped) -> None:
+        v, w = (msg.twist.linear.x, msg.twist.linear.y), msg.twist.angular.z
+        if math.isfinite(v[0] + v[1] + w):
+            self.reference.update(to_ns(msg.header.stamp), v, w)
 
     def _on_exchange(self, j: int, msg: Exchange) -> None:
         message = exchange_from_ros(msg)
@@ -143,6 +170,13 @@ class AgentNode(Node):
             self._exchange_pub.publish(exchange_to_ros(message))
             if estimate is not None:
                 self._estimate_pub.publish(estimate_to_ros(estimate))
+            if self.controller is not None:
+                force = self.controller.command(estimate, sample.velocity, self.reference.value,
+                                                self.core.neighbor_states())
+                command = WrenchStamped()
+                stamp_header(command.header, sample.stamp_ns)
+                command.wrench.force.x, command.wrench.force.y = force
+                self._command_pub.publish(command)
 
     def _check_rate(self, stamp: int) -> None:
         """Say once if the inputs do not come every sample_time: lengths would scale wrongly."""
@@ -164,6 +198,10 @@ class AgentNode(Node):
 
     def close(self) -> None:
         c = self.core
+        if self.controller is not None:
+            at = self.controller.switched_at
+            self.get_logger().info(f"agent {self.agent_id}: control " + (f"tracking since t = {at:.1f} s" if at is not None
+                                                                       else "still exciting (not every robot converged)"))
         self.get_logger().info(f"agent {self.agent_id}: {c.sample} samples handled, {c.rejected_samples} "
                                f"rejected, {c.rejected_messages} neighbour messages rejected")
 

@@ -6,7 +6,15 @@ Subscribes /rospo/joint_states, /rospo/mocap/platform/pose and /rospo/mocap/turr
 publishes /agent_<i>/force (WrenchStamped, world) and /agent_<i>/contact_twist (TwistStamped,
 world) for agent i driving turret i, all on the stamps of turret_1's twist (see bridge_core).
 With source:=mavlink, rotor speeds, servo angles and yaw come from a MAVLink 2 link instead.
+
+The way back (interfaces.md section 6): /agent_<i>/force_command (WrenchStamped, world) of
+every robot becomes /rospo/joint_commands (JointState: turret_<i>_rotor velocity, rad/s, and
+turret_<i>_servo position, rad, platform frame), through the platform yaw at the command's
+stamp and within the platform file's rotor_speed_max and servo_range; /rospo/command_error
+carries the net force the limits took away (applied - asked, N). With source:=mavlink the same
+commands also go to the vehicle as RC_CHANNELS_OVERRIDE (io/mavlink.py).
 """
+
 from geometry_msgs.msg import PoseStamped, TwistStamped, WrenchStamped
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -14,10 +22,13 @@ from sensor_msgs.msg import JointState
 
 from rospo_estimator.io import bags
 from rospo_estimator.nodes import qos
-from rospo_estimator.io.bridge_core import BridgeCore
+from rospo_estimator.io.bridge_core import Actuators, BridgeCore, CommandCore, rotor_joint, servo_joint
 from rospo_estimator.io.files import ConfigError, load_platform
 from rospo_estimator.nodes.util import required, run
 from rospo_estimator.nodes.convert import stamp_header, to_ns
+
+JOINT_COMMANDS = "/rospo/joint_commands"
+COMMAND_ERROR = "/rospo/command_error"
 
 
 class BridgeNode(Node):
@@ -56,6 +67,14 @@ class BridgeNode(Node):
             except (ConfigError, OSError, ValueError) as exc:
                 raise SystemExit(f"bridge: {exc}") from None
             self.create_timer(0.002, self._poll_mavlink)
+        self.commands = CommandCore(Actuators(p.thrust_coefficient, p.servo_offsets, p.rotor_speed_max, p.servo_range),
+                                    n, self.mode == "lockstep")
+        self._joint_names = [name for t in p.turrets for name in (rotor_joint(t), servo_joint(t))]
+        self._joint_pub = self.create_publisher(JointState, JOINT_COMMANDS, out_qos)
+        self._error_pub = self.create_publisher(WrenchStamped, COMMAND_ERROR, out_qos)
+        for i in range(n):
+            self.create_subscription(WrenchStamped, f"/agent_{i + 1}/force_command",
+                                     lambda msg, i=i: self._on_command(i, msg), in_qos)
         self.published = 0
         self.get_logger().info(f"bridge: {n} turrets of '{p.name}', source {source}, mode {self.mode}")
 
@@ -65,8 +84,30 @@ class BridgeNode(Node):
 
     def _on_pose(self, msg: PoseStamped) -> None:
         q = msg.pose.orientation
-        self.core.platform_pose(to_ns(msg.header.stamp), q.x, q.y, q.z, q.w)
+        stamp = to_ns(msg.header.stamp)
+        self.core.platform_pose(stamp, q.x, q.y, q.z, q.w)
+        self.commands.yaw.add(stamp, self.core.yaw.at(stamp))
         self._flush()
+        self._flush_commands()
+
+    def _on_command(self, index: int, msg: WrenchStamped) -> None:
+        self.commands.force_command(index, to_ns(msg.header.stamp), msg.wrench.force.x, msg.wrench.force.y)
+        self._flush_commands()
+
+    def _flush_commands(self) -> None:
+        for stamp, joints, error in self.commands.resolve():
+            out = JointState()
+            stamp_header(out.header, stamp, "platform")
+            out.name = self._joint_names
+            out.position = [v for rotor, servo in joints for v in (0.0, servo)]
+            out.velocity = [v for rotor, servo in joints for v in (rotor, 0.0)]
+            self._joint_pub.publish(out)
+            err = WrenchStamped()
+            stamp_header(err.header, stamp)
+            err.wrench.force.x, err.wrench.force.y = error
+            self._error_pub.publish(err)
+            if self.mavlink is not None:
+                self.mavlink.send_commands(joints)
 
     def _on_twist(self, index: int, msg: TwistStamped) -> None:
         self.core.turret_twist(index, to_ns(msg.header.stamp), msg.twist.linear.x, msg.twist.linear.y)
@@ -74,7 +115,11 @@ class BridgeNode(Node):
 
     def _poll_mavlink(self) -> None:
         if self.mavlink.poll(self.core):
+            yaw = self.core.yaw
+            for stamp, value in zip(yaw.stamps[-50:], yaw.values[-50:]):
+                self.commands.yaw.add(stamp, value)
             self._flush()
+            self._flush_commands()
 
     def _flush(self) -> None:
         for stamp, rows in self.core.resolve():
@@ -90,7 +135,10 @@ class BridgeNode(Node):
             self.published += 1
 
     def close(self) -> None:
-        self.get_logger().info(f"bridge: {self.published} samples published")
+        a = self.commands.actuators
+        back = (f", {self.commands.sent} joint commands ({a.saturated} of {a.commands} turret commands limited, "
+                f"{self.commands.rejected} non-finite rejected)" if self.commands.sent or self.commands.rejected else "")
+        self.get_logger().info(f"bridge: {self.published} samples published{back}")
         if self.mavlink is not None:
             self.mavlink.close()
 

@@ -129,3 +129,14 @@ def scenario(seed: int, noise: str | None = None, friction: str | None = None, d
 
 def family(count: int, first_seed: int = 1000, **kwargs) -> list[Scenario]:
     return [scenario(first_seed + k, **kwargs) for k in range(count)]
+
+
+def by_name(name: str, noise: str | None = None, friction: str | None = None):
+    """A bundled scenario (rospo_ideal, rospo_noisy, rospo_payload) or gen_SEED, a family member."""
+    from rospo_estimator.sim.scenario import SCENARIOS
+    if name in SCENARIOS:
+        return SCENARIOS[name]
+    if name.startswith("gen_") and name[4:].isdigit():
+        return scenario(int(name[4:]), noise=noise or None, friction=friction or None)
+    raise ValueError(f"unknown scenario {name!r}; known: {', '.join(SCENARIOS)}, or gen_SEED "
+                     f"(a member of the randomized family)")
