@@ -113,3 +113,55 @@ def main(argv=None) -> None:
 
 if __name__ == "__main__":
     main()
+
+
+class ResponsiveVehicle:
+    """A fake vehicle that obeys: it reports its rotors, servos and yaw over UDP every `period`
+    s, and takes RC_CHANNELS_OVERRIDE (the bridge's way back) as its new rotor speeds and servo
+    angles, by the platform file's calibration. `told` keeps every command it decoded."""
+
+    def __init__(self, bridge_addr, m: MavlinkMap, rotor_speed_max: float, yaw: float = 0.4, period: float = 0.02):
+        import socket
+        import threading
+        from rospo_estimator.io.mavlink import motor_speed, servo_angle
+        self._motor_speed, self._servo_angle = motor_speed, servo_angle
+        self.addr, self.map, self.rotor_speed_max, self.yaw, self.period = bridge_addr, m, rotor_speed_max, yaw, period
+        n = len(m.esc)
+        self.rotor, self.servo = [0.0] * n, [0.0] * n
+        self.told: list[tuple[list[float], list[float], list[int]]] = []
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.bind(("127.0.0.1", 0))
+        self.sock.settimeout(0.005)
+        self.mav = mavlink2.MAVLink(_Sink(), srcSystem=1, srcComponent=1)
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        start = time.monotonic()
+        last = 0.0
+        while not self._stop.is_set():
+            now = time.monotonic()
+            if now - last >= self.period:
+                last = now
+                for msg in encode_sample(self.mav, self.map, self.rotor, self.servo, self.yaw,
+                                         int(1000 * (now - start))):
+                    self.sock.sendto(msg.pack(self.mav), self.addr)
+                    self.mav.seq = (self.mav.seq + 1) % 256
+            try:
+                data = self.sock.recv(4096)
+            except OSError:
+                continue
+            for msg in self.mav.parse_buffer(data) or []:
+                if msg.get_type() != "RC_CHANNELS_OVERRIDE":
+                    continue
+                pwm = [getattr(msg, f"chan{c}_raw") for c in range(1, 19)]
+                rotor = [self._motor_speed(self.map, self.rotor_speed_max, pwm[ch - 1]) for ch in self.map.motor_channel]
+                servo = [self._servo_angle(self.map, i, pwm[ch - 1]) for i, ch in enumerate(self.map.servo_channel)]
+                self.rotor, self.servo = rotor, servo
+                self.told.append((rotor, servo, pwm))
+
+    def close(self) -> None:
+        self._stop.set()
+        self._thread.join(timeout=2)
+        self.sock.close()

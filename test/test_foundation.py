@@ -158,7 +158,7 @@ def test_launch_plans_start_what_the_launch_files_promise(tmp_path):
 
     from rospo_bringup import launch_plan
     bringup = Path(__file__).resolve().parents[1] / "src/rospo_bringup"
-    for arguments in (launch_plan.ROSPO_ARGUMENTS, launch_plan.AGENT_ARGUMENTS):
+    for arguments in (launch_plan.ROSPO_ARGUMENTS, launch_plan.AGENT_ARGUMENTS, launch_plan.CLOSED_LOOP_ARGUMENTS):
         for name, _, text in arguments:
             assert text and "interfaces.md" not in text, name
     specs = launch_plan.rospo_nodes(str(bringup / "config/rospo_graph.yaml"), str(bringup / "config/rospo_platform.yaml"))
@@ -173,6 +173,13 @@ def test_launch_plans_start_what_the_launch_files_promise(tmp_path):
     bad.write_text("graph: {agents: [1, 2, 3], edges: [[1, 2]]}\n")
     with pytest.raises(ValueError, match="not connected"):
         launch_plan.rospo_nodes(str(bad), str(bringup / "config/rospo_platform.yaml"))
-    for launch in ("rospo.launch.py", "agent.launch.py"):        # thin: the plan and its arguments only
+    loop = launch_plan.closed_loop_nodes("rospo_ideal", duration="30", out_dir=str(tmp_path / "loop"))
+    assert [s.name for s in loop] == ["platform_sim", "bridge", "agent_1", "agent_2", "agent_3", "agent_4"]
+    assert loop[0].parameters["truth_file"] == str(tmp_path / "loop" / "truth.npz")
+    assert all(s.parameters["control"] is True for s in loop[2:]) and "control" not in loop[1].parameters
+    assert (tmp_path / "loop" / "platform.yaml").exists() and loop[1].parameters["platform_file"].endswith("platform.yaml")
+    with pytest.raises(launch_plan.LaunchArgumentError, match="unknown scenario"):
+        launch_plan.closed_loop_nodes("nowhere", out_dir=str(tmp_path / "x"))
+    for launch in ("rospo.launch.py", "agent.launch.py", "closed_loop.launch.py"):   # thin: plan and arguments only
         text = (bringup / "launch" / launch).read_text()
         assert "launch_actions import description" in text and "Node(" not in text

@@ -23,6 +23,15 @@ AGENT_ARGUMENTS = (
     ("params_file", "", "ROS 2 params file of estimator parameters (defaults: rospo_bringup/config/estimator.yaml)"),
 )
 
+CLOSED_LOOP_ARGUMENTS = (
+    ("scenario", "rospo_noisy", "the simulated platform: rospo_ideal, rospo_noisy, rospo_payload, or gen_SEED "
+                                "(a member of the randomized family)"),
+    ("noise", "", "with gen_SEED: none, lab or heavy (default: the member's own)"),
+    ("duration", "200.0", "s; the reference rests for the first 60 % (the robots identify the load), then steps"),
+    ("mode", "lockstep", "lockstep (the simulator waits for the commands of each sample) or live (real time)"),
+    ("out_dir", "", "where platform.yaml, graph.yaml and truth.npz go (default: a new directory in /tmp)"),
+)
+
 
 class LaunchArgumentError(ValueError):
     """A launch argument that cannot be turned into the nodes' parameters."""
@@ -50,6 +59,29 @@ def agent_nodes(agent_id: str, neighbors: str, num_agents: str, mode: str = "liv
     return [NodeSpec(f"agent_{ident}", "rospo_estimator", "agent",
                      {"agent_id": ident, "neighbors": near, "num_agents": count, "mode": mode,
                       "sample_time": _float("sample_time", sample_time)}, params_file or None)]
+
+
+def closed_loop_nodes(scenario: str = "rospo_noisy", noise: str = "", duration: str = "200.0", mode: str = "lockstep",
+                      out_dir: str = "") -> list[NodeSpec]:
+    """platform_sim, the bridge and one agent per robot with control on: the graph of
+    `scripts/rospo closed-loop` (which adds the recorder and the scoring)."""
+    import tempfile
+    from pathlib import Path
+
+    from rospo_estimator import closed_loop as cl
+    from rospo_estimator.cli.closed_loop import closed_loop_specs
+    from rospo_estimator.sim.generator import by_name
+    if mode not in ("lockstep", "live"):
+        raise LaunchArgumentError(f"mode must be lockstep or live, got {mode!r}")
+    try:
+        sc = by_name(scenario, noise or None).with_(duration=_float("duration", duration))
+    except ValueError as exc:
+        raise LaunchArgumentError(str(exc)) from None
+    out = Path(out_dir) if out_dir else Path(tempfile.mkdtemp(prefix="rospo-closed-loop-"))
+    out.mkdir(parents=True, exist_ok=True)
+    limits = cl.limits_for(sc)
+    specs, _, _ = closed_loop_specs(sc, out, mode, cl.excitation_for(sc, limits["rotor_speed_max"]), limits)
+    return specs
 
 
 def _float(name: str, text) -> float:

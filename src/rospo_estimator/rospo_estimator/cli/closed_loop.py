@@ -71,9 +71,11 @@ class _Recorder:
         self.messages: list[tuple[str, str, int, bytes]] = []
         self.com_twists = 0
         self.last_progress = time.monotonic()
+        from rclpy.qos import QoSProfile, ReliabilityPolicy
+        deep = QoSProfile(depth=20000, reliability=ReliabilityPolicy.RELIABLE)   # a busy machine must not cost samples
         for topic, kind in topics.items():
             node.create_subscription(message_class(kind), topic,
-                                     lambda raw, t=topic, k=kind: self._got(t, k, raw), qos.estimate_qos(), raw=True)
+                                     lambda raw, t=topic, k=kind: self._got(t, k, raw), deep, raw=True)
 
     def _got(self, topic, kind, raw) -> None:
         self.messages.append((topic, kind, time.time_ns(), bytes(raw)))
@@ -130,7 +132,7 @@ def cmd_closed_loop(args) -> None:
     killed = False
     try:
         last_report = 0.0
-        while recorder.com_twists < steps:
+        while not (out / "truth.npz").exists():          # the simulator writes it when it is done
             rclpy.spin_once(node, timeout_sec=0.05)
             dead = {k: v for k, v in launched.dead().items() if not (killed and k == f"agent_{kill[0]}")}
             if dead:
@@ -145,10 +147,7 @@ def cmd_closed_loop(args) -> None:
             if now - last_report > 10.0:
                 last_report = now
                 print(f"closed-loop: {recorder.com_twists}/{steps} samples, {now - t0:.0f} s", flush=True)
-        deadline = time.monotonic() + 10.0
-        while not (out / "truth.npz").exists() and time.monotonic() < deadline:
-            rclpy.spin_once(node, timeout_sec=0.05)
-        end = time.monotonic() + 1.0
+        end = time.monotonic() + 2.0
         while time.monotonic() < end:                # the last estimates and commands
             rclpy.spin_once(node, timeout_sec=0.05)
         elapsed = time.monotonic() - t0
@@ -160,11 +159,13 @@ def cmd_closed_loop(args) -> None:
     _write_raw(out / "bag", recorder.messages)
     metrics = score(sc, out, recorder.messages, control, limits, kill, args)
     metrics["wall_time_s"] = elapsed
+    metrics["recorded_samples"] = recorder.com_twists           # of steps: what the bag holds
     metrics["samples_per_s"] = steps / elapsed
     metrics["cpu_fraction_per_process"] = {k: (cpu1.get(k, 0.0) - cpu0.get(k, 0.0)) / elapsed for k in cpu1}
     (out / "metrics.json").write_text(json.dumps(metrics, indent=2, default=float))
     print(f"rospo closed-loop: {steps} samples in {elapsed:.1f} s ({steps / elapsed:.0f}/s); robots switched to the "
-          f"law at t = {_switch_text(metrics)}; net force taken by the limits: rms {metrics['force_error_rms_n']:.3g} N; "
+          f"law at t = {_switch_text(metrics)}; taken by the limits: rms {metrics['force_error_rms_n']:.3g} N, "
+          f"{metrics['torque_error_rms_nm']:.3g} N m; "
           f"metrics.json, tracking.png, estimates.png, bag/ in {out}")
     print(tracking_line((metrics["tracking"]["v_c_rms"], metrics["tracking"]["omega_rms"]),
                         (metrics["known_parameter"]["v_c_rms"], metrics["known_parameter"]["omega_rms"])))
@@ -195,6 +196,7 @@ def score(sc, out: Path, messages, control, limits, kill, args) -> dict:
     final = {}
     t0 = None
     errors = []
+    asked, told = {}, {}
     series = {a: [] for a in range(1, n + 1)}
     for topic, kind, _, raw in messages:
         if topic.endswith("/estimate"):
@@ -210,6 +212,14 @@ def score(sc, out: Path, messages, control, limits, kill, args) -> dict:
         elif topic == "/rospo/command_error":
             msg = deserialize_message(raw, message_class(kind))
             errors.append(math.hypot(msg.wrench.force.x, msg.wrench.force.y))
+        elif topic.endswith("/force_command"):
+            msg = deserialize_message(raw, message_class(kind))
+            asked.setdefault(to_ns(msg.header.stamp), {})[int(topic.split("_")[1].split("/")[0])] = (
+                msg.wrench.force.x, msg.wrench.force.y)
+        elif topic == "/rospo/joint_commands":
+            msg = deserialize_message(raw, message_class(kind))
+            told[to_ns(msg.header.stamp)] = [(msg.velocity[2 * i], msg.position[2 * i + 1]) for i in range(n)]
+    torque_errors = _torque_errors(sc, truth, asked, told)
     metrics = {
         "scenario": sc.name, "robots": n, "rate_hz": sc.rate_hz, "duration_s": sc.duration,
         "mode": "live" if args.live else "lockstep", "kill": list(kill) if kill else None,
@@ -222,6 +232,8 @@ def score(sc, out: Path, messages, control, limits, kill, args) -> dict:
                               "regulated on the robots' own kinematic estimates; no m, J or z_C used",
         "force_error_rms_n": float(np.sqrt(np.mean(np.square(errors)))) if errors else 0.0,
         "force_error_max_n": float(max(errors)) if errors else 0.0,
+        "torque_error_rms_nm": float(np.sqrt(np.mean(np.square(torque_errors)))) if torque_errors else 0.0,
+        "torque_error_max_nm": float(np.abs(torque_errors).max()) if torque_errors else 0.0,
         "limits": {"rotor_speed_max_rad_s": limits["rotor_speed_max"]},
         "final_estimates": final,
         "truth": {"mass": sc.mass, "inertia": sc.inertia},
@@ -229,6 +241,31 @@ def score(sc, out: Path, messages, control, limits, kill, args) -> dict:
     if not getattr(args, "no_plots", False):
         _plots(out, truth, known_rec, switched, series, sc)
     return metrics
+
+
+def _torque_errors(sc, truth, asked, told) -> list[float]:
+    """Per sample, the torque about the CoM the limits took away: sum r_i x (applied_i - asked_i),
+    applied as the platform file's model gives it for the commanded joints at the true yaw (so
+    the yaw's measurement noise, which the bridge turned the forces with, shows up too), r_i
+    from the scenario's geometry."""
+    from rospo_estimator.io.bridge_core import turret_force
+    stamps = np.round(np.asarray(truth["t"]) * 1e9).astype(np.int64)
+    body = [tuple(map(float, p)) for p in sc.turret_positions]
+    out = []
+    for k, stamp in enumerate(stamps):
+        a, j = asked.get(int(stamp)), told.get(int(stamp))
+        if a is None or j is None or len(a) < sc.num_turrets:
+            continue
+        yaw = float(truth["yaw"][k])
+        c, s = math.cos(yaw), math.sin(yaw)
+        err = 0.0
+        for i, (bx, by) in enumerate(body):
+            fx, fy = turret_force(sc.thrust_coefficient, j[i][0], j[i][1], 0.0, yaw)
+            ex, ey = fx - a[i + 1][0], fy - a[i + 1][1]
+            rx, ry = c * bx - s * by, s * bx + c * by
+            err += rx * ey - ry * ex
+        out.append(err)
+    return out
 
 
 def _plots(out: Path, truth, known_rec, switched, series, sc) -> None:

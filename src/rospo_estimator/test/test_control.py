@@ -1,0 +1,187 @@
+"""The control law, the way back to the rotors and the closed loop, against rigid-body truth."""
+import math
+import random
+
+import numpy as np
+import pytest
+
+from rospo_estimator import closed_loop as cl
+from rospo_estimator.core.control import (EXCITE, TRACK, AgentController, ControlParams, Excitation, LoadModel,
+                                          Reference, ReferenceFollower, control_force, team_wrench)
+from rospo_estimator.core.messages import Estimate
+from rospo_estimator.io.bridge_core import Actuators, CommandCore, turret_command, turret_force
+from rospo_estimator.sim.scenario import SCENARIOS
+
+
+def _team(rng, n):
+    """Contact points about a random centroid G, a CoM C off it: z_i = p_i - p_G, z_C = p_G - p_C."""
+    pts = [(rng.uniform(-0.6, 0.6), rng.uniform(-0.6, 0.6)) for _ in range(n)]
+    gx, gy = sum(p[0] for p in pts) / n, sum(p[1] for p in pts) / n
+    z = [(x - gx, y - gy) for x, y in pts]
+    return z, (rng.uniform(-0.3, 0.3), rng.uniform(-0.3, 0.3))
+
+
+@pytest.mark.parametrize("seed", range(20))
+def test_the_robots_forces_sum_to_the_team_wrench_about_the_com(seed):
+    """sum f_i = m u_c and sum (z_i + z_C) x f_i = J u_w: the law's whole point, on random loads,
+    teams, states and references (the thesis' p_c in place of p_G breaks both)."""
+    rng = random.Random(seed)
+    n = rng.randint(2, 12)
+    z, z_c = _team(rng, n)
+    s = sum(x * x + y * y for x, y in z)
+    m, j = rng.uniform(1, 50), rng.uniform(0.1, 10)
+    ref = Reference((rng.uniform(-1, 1), rng.uniform(-1, 1)), rng.uniform(-1, 1),
+                    (rng.uniform(-1, 1), rng.uniform(-1, 1)), rng.uniform(-1, 1))
+    v_c, omega = (rng.uniform(-1, 1), rng.uniform(-1, 1)), rng.uniform(-1, 1)
+    p = ControlParams(friction_compensation=False)
+    forces = [control_force(LoadModel(m, j, z_c, zi, s, v_c, omega), ref, p, n) for zi in z]
+    u_c = [ref.acceleration[k] + p.gain_velocity * (ref.velocity[k] - v_c[k]) for k in (0, 1)]
+    u_w = ref.angular_acceleration + p.gain_rate * (ref.omega - omega)
+    assert sum(f[0] for f in forces) == pytest.approx(m * u_c[0], abs=1e-9)
+    assert sum(f[1] for f in forces) == pytest.approx(m * u_c[1], abs=1e-9)
+    torque = sum((zi[0] + z_c[0]) * f[1] - (zi[1] + z_c[1]) * f[0] for zi, f in zip(z, forces))
+    assert torque == pytest.approx(j * u_w, abs=1e-9)
+    assert abs(m * u_c[0]) + abs(j * u_w) > 1e-3          # not a vacuous check
+
+
+def test_friction_is_compensated_with_the_estimators_model():
+    """Viscous plus Coulomb on v_C and omega, as the fits found them, added to the wrench."""
+    model = LoadModel(5.0, 0.6, (0.0, 0.0), (0.3, 0.0), 0.36, (0.2, 0.0), 0.5, (1.5, 0.4), (0.2, 0.03))
+    ref = Reference((0.2, 0.0), 0.5)                        # on the reference: only friction is left
+    fx, fy, tq = team_wrench(model, ref, ControlParams())
+    assert fx == pytest.approx(1.5 * 0.2 + 0.4 * math.tanh(0.2 / 0.02), rel=1e-9) and fy == pytest.approx(0.0)
+    assert tq == pytest.approx(0.2 * 0.5 + 0.03 * math.tanh(0.5 / 0.05), rel=1e-9)
+
+
+@pytest.mark.parametrize("seed", range(10))
+def test_turret_commands_invert_the_bridge_within_the_limits(seed):
+    rng = random.Random(seed)
+    k, yaw, offset = 1.6465e-5, rng.uniform(-3, 3), rng.uniform(-0.3, 0.3)
+    force = (rng.uniform(-5, 5), rng.uniform(-5, 5))
+    rotor, servo, applied = turret_command(k, force, yaw, offset)
+    assert turret_force(k, rotor, servo, offset, yaw) == pytest.approx(force, abs=1e-9)
+    assert applied == pytest.approx(force, abs=1e-9)
+    # A rotor limit scales the thrust down along the same direction.
+    cap = 0.5 * rotor
+    rotor2, servo2, applied2 = turret_command(k, force, yaw, offset, rotor_speed_max=cap)
+    assert rotor2 == cap and servo2 == pytest.approx(servo)
+    assert np.dot(applied2, force) / (np.linalg.norm(applied2) * np.linalg.norm(force)) == pytest.approx(1.0)
+    assert np.linalg.norm(applied2) == pytest.approx(0.25 * np.linalg.norm(force))
+
+
+def test_a_servo_out_of_range_points_at_the_nearer_end_and_pushes_what_it_can():
+    k = 1.0
+    rotor, servo, applied = turret_command(k, (0.0, 1.0), 0.0, 0.0, servo_range=(-0.5, 0.5))   # asks +pi/2
+    assert servo == 0.5
+    assert math.hypot(*applied) == pytest.approx(math.cos(math.pi / 2 - 0.5))
+    rotor, servo, applied = turret_command(k, (-1.0, 0.0), 0.0, 0.0, servo_range=(-0.5, 0.5))  # behind it
+    assert applied == pytest.approx((0.0, 0.0), abs=1e-12)
+
+
+def test_command_core_waits_for_every_robot_in_lockstep_and_reports_what_the_limits_took():
+    core = CommandCore(Actuators(1.0, [0.0, 0.0], rotor_speed_max=1.0), 2, lockstep=True)
+    core.yaw.add(100, 0.0)
+    core.force_command(0, 100, 0.5, 0.0)
+    assert core.resolve() == []
+    core.force_command(1, 100, 0.0, 4.0)                 # asks 4 N of a 1 N turret
+    ((stamp, joints, error),) = core.resolve()
+    assert stamp == 100 and joints[0] == pytest.approx((math.sqrt(0.5), 0.0))
+    assert joints[1] == pytest.approx((1.0, math.pi / 2)) and error == pytest.approx((0.0, -3.0))
+    core.force_command(0, 200, math.nan, 0.0)
+    assert core.rejected == 1
+
+
+def test_live_command_core_goes_on_without_a_silent_robot():
+    core = CommandCore(Actuators(1.0, [0.0, 0.0]), 2, lockstep=False, timeout_ns=150)
+    core.yaw.add(0, 0.0)
+    core.force_command(0, 100, 1.0, 0.0)
+    core.force_command(1, 100, 1.0, 0.0)
+    assert len(core.resolve()) == 1
+    core.force_command(0, 200, 1.0, 0.0)
+    core.force_command(0, 300, 1.0, 0.0)                 # robot 2 said nothing since 100
+    core.force_command(0, 400, 1.0, 0.0)                 # a stamp goes out once a newer one begins
+    (a, b) = core.resolve()
+    assert a[0] == 200 and a[1][1][0] > 0                 # still within the timeout: its last command
+    assert b[0] == 300 and b[1][1][0] == 0.0              # beyond it: that turret idles
+
+
+def test_the_excitation_couples_cancel_and_only_the_push_moves_the_centroid():
+    """Before any estimate: each edge's couple sums to zero over the team, so the net force is
+    n times the common push, whatever the graph."""
+    edges = [(1, 2), (2, 3), (3, 4), (2, 4)]
+    nbrs = {a: [b for e in edges for b in e if a in e and b != a] for a in range(1, 5)}
+    deg = {a: len(v) for a, v in nbrs.items()}
+    p = ControlParams(excite_push=0.1, excite_squeeze=1.0, excite_ramp=0.0)
+    ex = {a: Excitation(a, nbrs[a], p) for a in nbrs}
+    for t in (0.0, 0.7, 3.1):
+        forces = [ex[a].force(t, (0.0, 0.0), {j: (deg[j], None) for j in nbrs[a]}, deg[a]) for a in nbrs]
+        net = np.sum(forces, axis=0)
+        push = 0.1 * np.array([math.cos(p.excite_push_rate * t), math.sin(p.excite_push_rate * t)])
+        assert net == pytest.approx(4 * push, abs=1e-12)
+        assert max(np.linalg.norm(f - push) for f in np.array(forces)) > 0.1       # the couples are there
+
+
+def _estimate(**kw):
+    base = dict(agent_id=1, sample=0, stamp_ns=0, mass=math.nan, inertia=math.nan, z_i=(0.3, 0.0),
+                z_c=(math.nan, math.nan), omega=0.2, v_c=(math.nan, math.nan), stages_ready=0, rejected_samples=0,
+                rejected_messages=0)
+    base.update(kw)
+    return Estimate(**base)
+
+
+def test_a_robot_excites_until_every_robot_has_converged_then_tracks_with_the_values_of_then():
+    c = AgentController(1, [2], 2, ControlParams())
+    ref = Reference((0.1, 0.0), 0.0)
+    conv = 1 | 2 | 4
+    c.command(_estimate(mass=5.0, inertia=0.6, z_c=(0.01, 0.0), converged=conv, z_norm2_sum=0.18,
+                        team_converged_age=1), (0.0, 0.0), ref)
+    assert c.mode == EXCITE                               # its own converged, the team not yet
+    c.command(_estimate(stamp_ns=10_000_000, mass=5.0, inertia=0.6, z_c=(0.01, 0.0), converged=conv,
+                        z_norm2_sum=0.18, team_converged_age=2, v_c=(0.0, 0.0)), (0.0, 0.0), ref)
+    assert c.mode == TRACK and c.switched_at == pytest.approx(0.01)
+    f = c.command(_estimate(stamp_ns=20_000_000, mass=math.nan, inertia=math.nan, z_c=(0.01, 0.0),
+                            z_norm2_sum=0.18, v_c=(0.0, 0.0)), (0.0, 0.0), ref)
+    assert f[0] == pytest.approx(5.0 * 2.0 * 0.1 / 2, rel=1e-6)   # m/n k_v e, with the m of the switch
+    assert c.command(None, (0.0, 0.0), ref) == f                  # a rejected sample holds the command
+
+
+def test_reference_follower_derives_the_feed_forward_from_the_stamps():
+    f = ReferenceFollower()
+    f.update(0, (0.0, 0.0), 0.0)
+    r = f.update(100_000_000, (0.1, -0.2), 0.05)
+    assert r.acceleration == pytest.approx((1.0, -2.0)) and r.angular_acceleration == pytest.approx(0.5)
+    assert f.update(50_000_000, (9.0, 9.0), 9.0) is r                  # an older stamp changes nothing
+
+
+def test_the_closed_loop_tracks_like_the_known_parameter_controller_once_identified():
+    """ROSPO without noise: the robots excite, identify the load, switch together and track a
+    velocity step, a turn in place and a combined move about as well as the same law fed the truth."""
+    sc = SCENARIOS["rospo_ideal"].with_(duration=80.0)
+    rec = cl.closed_loop_run(sc)
+    known = cl.known_parameter_run(sc)
+    switched = set(rec.switched_at.values())
+    assert len(switched) == 1 and None not in switched and max(switched) < 0.6 * 80.0
+    first_track = next(k for k, m in enumerate(rec.modes) if m)
+    assert rec.modes[first_track] == 4                   # all four at the same sample
+    v, w = rec.rms()
+    v0, w0 = known.rms()
+    assert v < 0.005 and w < 0.005                       # 3 cm/s and 0.05 rad/s are the goals
+    assert v < 5 * v0 + 1e-3 and w < 5 * w0 + 1e-3
+    ref = np.asarray(rec.reference)
+    assert np.ptp(ref[:, 2]) > 0.5 and np.ptp(ref[:, 0]) > 0.2       # it did have to move
+    m_used = rec.estimates[1][-1][1]
+    assert m_used == pytest.approx(sc.mass, rel=0.015)
+
+
+def test_a_robot_that_dies_leaves_the_load_under_control():
+    """Robot 2 of 4 dies after the switch (its turret idles). The law keeps its n and sum
+    |z_k|^2 (membership does not change yet), so tracking degrades; it must stay bounded."""
+    sc = SCENARIOS["rospo_ideal"].with_(duration=90.0)
+    rec = cl.closed_loop_run(sc, kill=(2, 45.0))
+    t = np.asarray(rec.t)
+    err = np.linalg.norm(np.asarray(rec.v_c) - np.asarray(rec.reference)[:, :2], axis=1)
+    werr = np.abs(np.asarray(rec.omega) - np.asarray(rec.reference)[:, 2])
+    after = t > 50.0
+    assert err[after].max() < 0.25 and werr[after].max() < 0.3
+    v, w = rec.rms()
+    assert v < 0.15 and w < 0.1
