@@ -24,6 +24,17 @@ from rospo_estimator.sim.plant import Plant, SensorSample
 from rospo_estimator.sim.scenario import Scenario
 
 
+# The estimator's converged bounds in a closed loop: one standard deviation within half the
+# lab-noise targets (2.5 %, 1 cm), i.e. two within them. The estimator's defaults (a third)
+# are for reporting; for the law, an m or J off by a few percent only scales its gains, and it
+# is the switch's delay that costs tracking.
+CONTROL_CONVERGED = {"converged_relative_std": 0.025, "converged_com_std": 0.01}
+
+
+def estimator_params(sc: Scenario, **overrides) -> EstimatorParams:
+    return EstimatorParams(num_agents=sc.num_turrets, sample_time=1.0 / sc.rate_hz, **{**CONTROL_CONVERGED, **overrides})
+
+
 # -- the reference a closed-loop run tracks ----------------------------------------------------
 def _smooth(s: float) -> tuple[float, float]:
     s = min(1.0, max(0.0, s))
@@ -115,7 +126,7 @@ def closed_loop_run(sc: Scenario, duration: float | None = None, control: Contro
     control = control or excitation_for(sc, limits["rotor_speed_max"])
     graph = Graph.build(range(1, sc.num_turrets + 1), sc.edges)
     n = len(graph.agents)
-    estimator = estimator or EstimatorParams(num_agents=n, sample_time=1.0 / sc.rate_hz)
+    estimator = estimator or estimator_params(sc)
     profile = profile or ReferenceProfile(duration)
     plant = Plant(sc)
     actuators = Actuators(sc.thrust_coefficient, [0.0] * n, limits["rotor_speed_max"])

@@ -56,8 +56,10 @@ def closed_loop_specs(sc, out: Path, mode: str, control, limits: dict, params_fi
                        "truth_file": str(out / "truth.npz"), "reference": "profile",
                        **({"noise": sc.noise_class} if sc.name.startswith("gen_") else {})})]
     specs += node_specs(graph, out / "platform.yaml", mode, 1.0 / sc.rate_hz, params_file)
+    from rospo_estimator.closed_loop import CONTROL_CONVERGED
     for spec in specs[2:]:
         spec.parameters["control"] = True
+        spec.parameters.update(CONTROL_CONVERGED)
         spec.parameters.update({k: float(v) for k, v in control.__dict__.items() if not isinstance(v, bool)})
     return specs, platform, graph
 

@@ -76,7 +76,7 @@ class PlatformSimNode(Node):
         self._ready_since: float | None = None
         self.started = self.finished = False
         self._truth = {"t": [], "v_c": [], "omega": [], "yaw": [], "p_c": [], "reference": [], "joints": []}
-        self.create_timer(0.1, self._check_start)
+        self._start_timer = self.create_timer(0.1, self._check_start)
         self._tick = None
         self.get_logger().info(f"platform_sim: scenario {self.sc.name}, {self.sc.num_turrets} turrets at "
                                f"{self.sc.rate_hz:g} Hz for {self.sc.duration:g} s, mode {self.mode}, "
@@ -99,6 +99,7 @@ class PlatformSimNode(Node):
         if now - self._ready_since < self.start_delay:
             return
         self.started = True
+        self._start_timer.cancel()
         self.get_logger().info("platform_sim: bridge and robots present, starting")
         if self.mode == "live":
             self._tick = self.create_timer(1.0 / self.sc.rate_hz, self._live_tick)

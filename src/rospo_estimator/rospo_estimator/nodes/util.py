@@ -67,7 +67,7 @@ def spin(node, on_idle=None) -> None:
         executor = SingleThreadedExecutor()
     executor.add_node(node)
     try:
-        while rclpy.ok():
+        while rclpy.ok() and not _STOP:
             executor.spin_once(timeout_sec=0.1)
             if on_idle is not None:
                 on_idle()
@@ -77,12 +77,16 @@ def spin(node, on_idle=None) -> None:
         executor.shutdown()
 
 
+_STOP = []
+
+
 def _stop_once(signum, frame) -> None:
-    """Ctrl-C (or SIGTERM) ends the spin loop; a second one (ros2 launch passes SIGINT on after
-    the terminal sent it) is ignored while the node closes."""
+    """Ctrl-C (or SIGTERM) ends the spin loop at its next turn (within 0.1 s), rather than by an
+    exception that could land inside a callback (and be logged there as its failure); a second
+    one (ros2 launch passes SIGINT on after the terminal sent it) is ignored while the node closes."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
-    raise KeyboardInterrupt
+    _STOP.append(signum)
 
 
 def run(make_node, argv=None) -> None:
