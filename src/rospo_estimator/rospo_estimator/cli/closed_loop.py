@@ -110,6 +110,10 @@ def cmd_closed_loop(args) -> None:
         _fail(f"{out} holds a run already; choose another --out")
     out.mkdir(parents=True, exist_ok=True)
     limits = cl.limits_for(sc)
+    if args.rotor_speed_max is not None:
+        if not args.rotor_speed_max > 0:
+            _fail(f"--rotor-speed-max must be positive, got {args.rotor_speed_max}")
+        limits = {**limits, "rotor_speed_max": args.rotor_speed_max}
     control = cl.excitation_for(sc, limits["rotor_speed_max"])
     specs, platform, graph = closed_loop_specs(sc, out, mode, control, limits)
     n = sc.num_turrets
@@ -192,6 +196,8 @@ def score(sc, out: Path, messages, control, limits, kill, args) -> dict:
     truth = np.load(out / "truth.npz")
     ours = rms_last_third(truth["t"], truth["v_c"], truth["omega"], truth["reference"])
     known_rec = cl.known_parameter_run(sc, sc.duration, control, limits=limits)
+    metrics_limits = {"rotor_speed_max_rad_s": limits["rotor_speed_max"],
+                      "turret_commands_limited_fraction_known": known_rec.saturated_fraction}
     known = known_rec.rms()
     n = sc.num_turrets
     switched = {str(a): None for a in range(1, n + 1)}
@@ -236,7 +242,7 @@ def score(sc, out: Path, messages, control, limits, kill, args) -> dict:
         "force_error_max_n": float(max(errors)) if errors else 0.0,
         "torque_error_rms_nm": float(np.sqrt(np.mean(np.square(torque_errors)))) if torque_errors else 0.0,
         "torque_error_max_nm": float(np.abs(torque_errors).max()) if torque_errors else 0.0,
-        "limits": {"rotor_speed_max_rad_s": limits["rotor_speed_max"]},
+        "limits": metrics_limits,
         "final_estimates": final,
         "truth": {"mass": sc.mass, "inertia": sc.inertia},
     }
@@ -325,5 +331,7 @@ def add_command(sub) -> None:
     p.add_argument("--out", required=True, help="run directory: metrics.json, plots, bag/, logs/")
     p.add_argument("--live", action="store_true", help="the simulator in real time instead of lockstep")
     p.add_argument("--kill", metavar="AGENT@SECONDS", help="with --live: kill one robot's agent at that time")
+    p.add_argument("--rotor-speed-max", type=float, metavar="RAD_S",
+                   help="the platform's rotor limit (default: thrust for 0.3 g of the load's weight over the robots)")
     p.add_argument("--no-plots", action="store_true")
     p.set_defaults(func=cmd_closed_loop)

@@ -39,11 +39,13 @@ class ControlParams:
     gain_velocity: float = 2.0        # k_v, 1/s
     gain_rate: float = 4.0            # k_w, 1/s
     # The excitation before convergence: squeeze force per edge end (N), common push (N), and
-    # the rates at which their directions turn (rad/s); the squeeze's rate ramps up over
+    # the rates at which their directions turn (rad/s); the defaults are what
+    # closed_loop.excitation_for gives ROSPO (a tenth of a turret's 4 N for both, at most half
+    # of it); the squeeze's rate ramps up over
     # excite_ramp s; the speeds the excitation regulates to wobble by +-excite_wobble of
     # themselves over excite_period s (J needs d omega / dt, m needs d v / dt).
-    excite_squeeze: float = 0.5
-    excite_push: float = 0.1
+    excite_squeeze: float = 0.4
+    excite_push: float = 0.4
     excite_rate: float = 0.5
     excite_push_rate: float = -1.0
     excite_ramp: float = 8.0
@@ -57,7 +59,7 @@ class ControlParams:
     # never beyond excite_max (N, per robot: the platform's thrust budget).
     excite_speed: float = 0.3
     excite_edge_speed: float = 0.25
-    excite_max: float = math.inf
+    excite_max: float = 2.0
     friction_compensation: bool = True
 
     def __post_init__(self):
