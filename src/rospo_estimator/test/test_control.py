@@ -173,9 +173,22 @@ def test_the_closed_loop_tracks_like_the_known_parameter_controller_once_identif
     assert m_used == pytest.approx(sc.mass, rel=0.015)
 
 
-def test_a_robot_that_dies_leaves_the_load_under_control():
-    """Robot 2 of 4 dies after the switch (its turret idles). The law keeps its n and sum
-    |z_k|^2 (membership does not change yet), so tracking degrades; it must stay bounded."""
+def test_a_robot_that_dies_leaves_the_team_and_the_rest_keep_tracking():
+    """Robot 4 of the path 1-2-3-4 dies after the switch (its turret idles). Its neighbour finds
+    it silent, the exchange floods who and where it was, and the other three take it out of
+    the law (n', their own centroid, sum |z_k|^2): they track about as well as the four did."""
+    sc = SCENARIOS["rospo_ideal"].with_(duration=90.0)
+    rec = cl.closed_loop_run(sc, kill=(4, 45.0))
+    v, w = rec.rms()
+    assert v < 0.003 and w < 0.01
+    blind = cl.closed_loop_run(sc, kill=(4, 45.0), estimator=cl.estimator_params(sc, neighbor_timeout=1e6))
+    v_blind, _ = blind.rms()
+    assert v_blind > 5 * v                    # without it (the dead robot never noticed), much worse
+
+
+def test_a_robot_whose_death_splits_the_graph_leaves_the_load_bounded():
+    """Robot 2 of the path dies: robot 1 is cut off (no edge left, no rate: it stops pushing)
+    and nobody can tell the others. Tracking degrades; it must stay bounded."""
     sc = SCENARIOS["rospo_ideal"].with_(duration=90.0)
     rec = cl.closed_loop_run(sc, kill=(2, 45.0))
     t = np.asarray(rec.t)

@@ -13,3 +13,5 @@ float64[] edge_z              # own z_ij estimate per neighbour, x then y (NaN u
 float64[] flow                # running sums of the cascaded consensus: per stage mean-force x, y, torque term
 uint32 team_age               # samples for which every robot's z_i has been settled, as far as this robot knows
 uint32 converged_age          # samples for which every robot's m, J and z_C have been converged, as far as this robot knows
+uint32[] departed_ids         # robots found gone (silent beyond the neighbour timeout), flooded
+float64[] departed_z          # their z (world frame, at this message's stamp), x then y

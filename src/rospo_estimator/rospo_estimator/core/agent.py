@@ -90,6 +90,7 @@ class AgentEstimator:
         self._kinematics_since: int | None = None
         self._own_age = 0                   # samples since our own z_i settled
         self.team_age = 0                   # samples since every robot's did (see _kinematics_settled)
+        self.departed: dict[int, tuple[float, float]] = {}   # gone robots' z, world frame, this sample
         self._converged_age = 0             # samples our m, J and z_C have been converged
         self.converged_age = 0              # ... and every robot's, min-flooded like team_age
         self._centroid_since: int | None = None
@@ -168,6 +169,7 @@ class AgentEstimator:
         total_force = (n * mean[0], n * mean[1])          # f~ = n f_mean (n known, as the thesis)
         total_torque = n * mean[2]
         kinematics = self._kinematics_settled(stamp, omega, z_i)
+        self._track_departed(stamp, omega, z_i)
         z_c = self._step_dynamics(stamp, omega, z_i, measurement.velocity, total_force, total_torque)
         inertia, inertia_std, mass, mass_std, converged = self._agreed(mean)
         if math.isnan(inertia):
@@ -208,7 +210,7 @@ class AgentEstimator:
             converged=converged, identified=own.identified,
             friction=own.friction, rotational_friction=own.rotational_friction,
             z_norm2_sum=n * mean[-1] if self._centroid_since is not None else NAN,
-            team_converged_age=self.converged_age)
+            team_converged_age=self.converged_age, departed=dict(self.departed) if self.departed else None)
         message = self._message(k, stamp, measurement.velocity)
         self._sent = message
         self._sent_history.append(message)
@@ -309,6 +311,25 @@ class AgentEstimator:
             # count smaller; a silent one (dead) no longer holds the team back.
             self.team_age = min([self._own_age, *(m.team_age + 1 for _, m in self._live(stamp))])
         return True
+
+    def _track_departed(self, stamp: int, omega: float, z_i) -> None:
+        """Robots gone: a neighbour silent beyond neighbor_timeout (its z is ours less our edge
+        to it, z_ij = p_i - p_j), and those our neighbours found, flooded; each z turns with the
+        load. One that speaks again is not taken back (the closed loop's team only shrinks)."""
+        gone = self.departed
+        for j in gone:
+            gone[j] = rotate(gone[j], omega * self.params.sample_time)
+        if self._centroid_since is None:
+            return
+        for j, msg in self._latest.items():
+            if j not in gone and stamp - msg.stamp_ns > self.timeout_ns and self.edges[j].position is not None:
+                ex, ey = self.edges[j].position
+                gone[j] = (z_i[0] - ex, z_i[1] - ey)
+        for _, msg in self._live(stamp):
+            for k, d in enumerate(msg.departed_ids):
+                if d not in gone and d != self.agent_id:
+                    gone[d] = rotate((msg.departed_z[2 * k], msg.departed_z[2 * k + 1]),
+                                     omega * (stamp - msg.stamp_ns) * 1e-9)
 
     def _body_frame(self, stamp: int, omega: float) -> tuple[float, float]:
         """A unit vector turning with the load at the previous sample (the time the rate
@@ -423,7 +444,8 @@ class AgentEstimator:
             agent_id=self.agent_id, sample=k, stamp_ns=stamp, degree=len(self.neighbors),
             velocity=tuple(velocity), centroid=self.centroid.value, omega=self.omega,
             edge_ids=self.neighbors, edge_z=tuple(edge_z), flow=tuple(self.consensus.flow),
-            team_age=self.team_age, converged_age=self.converged_age)
+            team_age=self.team_age, converged_age=self.converged_age,
+            departed_ids=tuple(self.departed), departed_z=tuple(v for z in self.departed.values() for v in z))
 
 
 def _converged_bits(p: EstimatorParams, inertia, inertia_std, com_std, mass, mass_std) -> int:

@@ -251,6 +251,8 @@ class AgentController:
         self._z_c: tuple[float, float] | None = None
         self._z_c_t: float | None = None
         self._last = (0.0, 0.0)
+        self.pushing = num_agents        # robots still pushing, as far as this one knows
+        self._base: tuple | None = None  # z_i, z_C, sum |z|^2 when the first robot went, and when
 
     def command(self, estimate: Estimate | None, velocity: tuple[float, float], ref: Reference,
                 neighbors: dict | None = None) -> tuple[float, float]:
@@ -275,7 +277,7 @@ class AgentController:
                 force = self.excitation.force(t, velocity, neighbors or {}, self.degree)
         else:
             model = self._model(estimate, velocity, t)
-            force = (0.0, 0.0) if model is None else control_force(model, ref, self.params, self.n)
+            force = (0.0, 0.0) if model is None else control_force(model, ref, self.params, self.pushing)
         self._last = force
         return force
 
@@ -295,7 +297,41 @@ class AgentController:
         v_c = e.v_c if math.isfinite(e.v_c[0]) else (velocity[0] + omega * (e.z_i[1] + z_c[1]),
                                                       velocity[1] - omega * (e.z_i[0] + z_c[0]))
         mass, inertia, friction, rotational_friction = self._held
-        return LoadModel(mass, inertia, z_c, e.z_i, e.z_norm2_sum, v_c, omega, friction, rotational_friction)
+        z_i, z_norm2 = e.z_i, e.z_norm2_sum
+        if e.departed:
+            got = self._without(e, z_c, omega, t, velocity)
+            if got is None:
+                return None
+            z_i, z_c, z_norm2, v_c = got
+        return LoadModel(mass, inertia, z_c, z_i, z_norm2, v_c, omega, friction, rotational_friction)
+
+    def _without(self, e: Estimate, z_c, omega: float, t: float, velocity):
+        """The law for the robots still pushing, once some are known gone (the estimator floods
+        who and where): n' robots, z_i and z_C about their centroid, which is
+        delta = -(sum of the gone robots' z) / n' from the old one, and sum |z_k|^2 over them.
+        The estimator's own z_i then re-centre on the survivors (its consensus mean loses the
+        gone robot) while its z_C does not, so z_i + z_C = p_i - p_C is taken as it was when
+        the first robot went, turned on with omega since, for v_C as well."""
+        base = self._base
+        if base is None:
+            base = (e.z_i, z_c, e.z_norm2_sum, t)
+        else:
+            zi, zc, s, t0 = base
+            turn = omega * (t - t0)
+            base = (rotate(zi, turn), rotate(zc, turn), s, t)
+        self._base = base
+        zi, zc, s, _ = base
+        n_left = self.n - len(e.departed)
+        self.pushing = n_left
+        if n_left < 2:
+            return None
+        sx = sum(z[0] for z in e.departed.values())
+        sy = sum(z[1] for z in e.departed.values())
+        dx, dy = -sx / n_left, -sy / n_left
+        s_left = s - sum(z[0] ** 2 + z[1] ** 2 for z in e.departed.values()) - n_left * (dx * dx + dy * dy)
+        rx, ry = zi[0] + zc[0], zi[1] + zc[1]
+        v_c = (velocity[0] + omega * ry, velocity[1] - omega * rx)
+        return (zi[0] - dx, zi[1] - dy), (zc[0] + dx, zc[1] + dy), s_left, v_c
 
 
 def _ready(e: Estimate, n: int) -> bool:

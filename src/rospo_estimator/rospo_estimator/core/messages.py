@@ -47,6 +47,11 @@ class ExchangeMessage:
     # Likewise, samples for which every robot's m, J and z_C have been converged (min-flooded):
     # the closed loop switches from exciting to the control law on it, all robots together.
     converged_age: int = 0
+    # Robots found gone (silent beyond neighbor_timeout to a neighbour), flooded: their ids and
+    # their z (world frame, at this message's stamp), x then y. The estimate is unchanged by
+    # it; the control law leaves them out of the team (control.py).
+    departed_ids: tuple[int, ...] = ()
+    departed_z: tuple[float, ...] = ()
 
     def edge(self, neighbor: int) -> tuple[float, float] | None:
         try:
@@ -69,6 +74,8 @@ class ExchangeMessage:
             return "infinite value"
         if self.degree < 1:
             return "degree below 1"
+        if len(self.departed_z) != 2 * len(self.departed_ids) or not math.isfinite(sum(self.departed_z)):
+            return "departed_z does not match departed_ids"
         if self.team_age < 0 or self.converged_age < 0:
             return "negative team_age or converged_age"
         return None
@@ -76,7 +83,7 @@ class ExchangeMessage:
     def repeated(self, sample: int) -> "ExchangeMessage":
         return ExchangeMessage(self.agent_id, sample, self.stamp_ns, self.degree, self.velocity,
                                self.centroid, self.omega, self.edge_ids, self.edge_z, self.flow, self.team_age,
-                               self.converged_age)
+                               self.converged_age, self.departed_ids, self.departed_z)
 
 
 # Bits of Estimate.stages_ready: bit s-1 for stage s.
@@ -137,3 +144,5 @@ class Estimate:
     # Samples for which every robot's m, J and z_C have been converged, as far as this robot
     # knows (0: some robot's are not, or not yet).
     team_converged_age: int = 0
+    # Robots known to be gone, with their z (world frame, this sample): {id: (x, y)}, or None.
+    departed: dict | None = None

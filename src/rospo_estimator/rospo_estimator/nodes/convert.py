@@ -44,6 +44,8 @@ def exchange_to_ros(m: ExchangeMessage) -> Exchange:
     msg.flow = list(m.flow)
     msg.team_age = m.team_age
     msg.converged_age = m.converged_age
+    msg.departed_ids = list(m.departed_ids)
+    msg.departed_z = list(m.departed_z)
     return msg
 
 
@@ -53,7 +55,9 @@ def exchange_from_ros(msg: Exchange) -> ExchangeMessage:
                            centroid=(float(msg.centroid[0]), float(msg.centroid[1])), omega=msg.omega,
                            edge_ids=tuple(int(i) for i in msg.edge_ids),
                            edge_z=tuple(float(v) for v in msg.edge_z), flow=tuple(float(v) for v in msg.flow),
-                           team_age=int(msg.team_age), converged_age=int(msg.converged_age))
+                           team_age=int(msg.team_age), converged_age=int(msg.converged_age),
+                           departed_ids=tuple(int(i) for i in msg.departed_ids),
+                           departed_z=tuple(float(v) for v in msg.departed_z))
 
 
 def estimate_to_ros(e: Estimate) -> LoadEstimate:
