@@ -321,11 +321,12 @@ class AgentEstimator:
             gone[j] = rotate(gone[j], omega * self.params.sample_time)
         if self._centroid_since is None:
             return
-        for j, msg in self._latest.items():
-            if j not in gone and stamp - msg.stamp_ns > self.timeout_ns and self.edges[j].position is not None:
-                ex, ey = self.edges[j].position
-                gone[j] = (z_i[0] - ex, z_i[1] - ey)
-        for _, msg in self._live(stamp):
+        for j, msg in self._latest.items():      # one pass: this runs at every sample
+            if stamp - msg.stamp_ns > self.timeout_ns:
+                if j not in gone and self.edges[j].position is not None:
+                    ex, ey = self.edges[j].position
+                    gone[j] = (z_i[0] - ex, z_i[1] - ey)
+                continue
             for k, d in enumerate(msg.departed_ids):
                 if d not in gone and d != self.agent_id:
                     gone[d] = rotate((msg.departed_z[2 * k], msg.departed_z[2 * k + 1]),
