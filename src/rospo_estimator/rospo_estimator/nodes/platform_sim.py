@@ -102,6 +102,7 @@ class PlatformSimNode(Node):
         self._start_timer.cancel()
         self.get_logger().info("platform_sim: bridge and robots present, starting")
         if self.mode == "live":
+            self._live_start = time.monotonic()
             self._tick = self.create_timer(1.0 / self.sc.rate_hz, self._live_tick)
         else:
             self._publish_sample()
@@ -123,7 +124,10 @@ class PlatformSimNode(Node):
             self._advance()
 
     def _live_tick(self) -> None:
-        if not self.finished:
+        """Keep to the wall clock: a late timer (a busy machine) advances several samples, so
+        that the platform runs in real time whatever the graph does."""
+        due = int((time.monotonic() - self._live_start) * self.sc.rate_hz)
+        while not self.finished and self.plant.k < due:
             self._advance()
 
     def _advance(self) -> None:
