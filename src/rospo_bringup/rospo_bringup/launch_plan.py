@@ -80,8 +80,7 @@ def closed_loop_nodes(scenario: str = "rospo_noisy", noise: str = "", duration: 
     out = Path(out_dir) if out_dir else Path(tempfile.mkdtemp(prefix="rospo-closed-loop-"))
     out.mkdir(parents=True, exist_ok=True)
     limits = cl.limits_for(sc)
-    specs, _, _ = closed_loop_specs(sc, out, mode, cl.excitation_for(sc, limits["rotor_speed_max"]), limits)
-    return specs
+    return closed_loop_specs(sc, out, mode, cl.excitation_for(sc, limits["rotor_speed_max"]), limits)
 
 
 def _float(name: str, text) -> float:

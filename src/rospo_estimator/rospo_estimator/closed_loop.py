@@ -20,6 +20,7 @@ from rospo_estimator.core.graph import Graph
 from rospo_estimator.core.messages import Measurement
 from rospo_estimator.core.params import EstimatorParams
 from rospo_estimator.io.bridge_core import Actuators, turret_force
+from rospo_estimator.sim.operator import smoothstep
 from rospo_estimator.sim.plant import Plant, SensorSample
 from rospo_estimator.sim.scenario import Scenario
 
@@ -36,11 +37,6 @@ def estimator_params(sc: Scenario, **overrides) -> EstimatorParams:
 
 
 # -- the reference a closed-loop run tracks ----------------------------------------------------
-def _smooth(s: float) -> tuple[float, float]:
-    s = min(1.0, max(0.0, s))
-    return s * s * (3.0 - 2.0 * s), 6.0 * s * (1.0 - s)
-
-
 @dataclass(frozen=True)
 class ReferenceProfile:
     """Set points (vx, vy, omega) from given fractions of the run, joined by smooth steps of
@@ -59,7 +55,7 @@ class ReferenceProfile:
             start = frac * self.duration
             if t <= start:
                 break
-            s, ds = _smooth((t - start) / self.blend)
+            s, ds = smoothstep((t - start) / self.blend)
             value = [p + s * (q - p) for p, q in zip(prev, nxt)]
             rate = [ds / self.blend * (q - p) for p, q in zip(prev, nxt)]
         return Reference((value[0], value[1]), value[2], (rate[0], rate[1]), rate[2])
@@ -88,13 +84,17 @@ class ClosedLoopRecord:
     switched_at: dict = field(default_factory=dict)      # agent -> t it started tracking
     saturated_fraction: float = 0.0
 
-    def rms(self, start_fraction: float = 2.0 / 3.0) -> tuple[float, float]:
-        """RMS of the v_C and omega tracking errors over the run from start_fraction on."""
-        t = np.asarray(self.t)
-        keep = t >= start_fraction * t[-1]
-        v, ref, om = np.asarray(self.v_c)[keep], np.asarray(self.reference)[keep], np.asarray(self.omega)[keep]
-        return (float(np.sqrt(np.mean(np.sum((v - ref[:, :2]) ** 2, axis=1)))),
-                float(np.sqrt(np.mean((om - ref[:, 2]) ** 2))))
+    def rms(self) -> tuple[float, float]:
+        return rms_last_third(self.t, self.v_c, self.omega, self.reference)
+
+
+def rms_last_third(t, v_c, omega, reference) -> tuple[float, float]:
+    """RMS of the v_C and omega tracking errors against the reference (vx, vy, omega) over the
+    last third of the run: what `closed-loop` scores."""
+    t, v_c, omega, ref = (np.asarray(a, dtype=float) for a in (t, v_c, omega, reference))
+    keep = t >= (2.0 / 3.0) * t[-1]
+    dv = v_c[keep] - ref[keep, :2]
+    return (float(np.sqrt(np.mean(np.sum(dv ** 2, axis=1)))), float(np.sqrt(np.mean((omega[keep] - ref[keep, 2]) ** 2))))
 
 
 def limits_for(sc: Scenario) -> dict:
@@ -116,20 +116,25 @@ def _torque_about_com(truth: dict, forces) -> float:
                for (px, py), (fx, fy) in zip(truth["p_i"], forces))
 
 
+def _setup(sc: Scenario, duration, control, profile, limits):
+    """What both runs share: the duration, the control parameters, the reference, a fresh
+    plant and the platform's actuators, each from the scenario unless given."""
+    duration = duration or sc.duration
+    limits = limits or limits_for(sc)
+    control = control or excitation_for(sc, limits["rotor_speed_max"])
+    actuators = Actuators(sc.thrust_coefficient, [0.0] * sc.num_turrets, limits["rotor_speed_max"])
+    return duration, control, profile or ReferenceProfile(duration), Plant(sc), actuators
+
+
 def closed_loop_run(sc: Scenario, duration: float | None = None, control: ControlParams | None = None,
                     estimator: EstimatorParams | None = None, profile=None, kill: tuple[int, float] | None = None,
                     limits: dict | None = None) -> ClosedLoopRecord:
     """The robots' closed loop on the scenario's plant. kill=(agent, t): that robot stops
     sending and pushing at t (its turret idles); the others carry on."""
-    duration = duration or sc.duration
-    limits = limits or limits_for(sc)
-    control = control or excitation_for(sc, limits["rotor_speed_max"])
+    duration, control, profile, plant, actuators = _setup(sc, duration, control, profile, limits)
     graph = Graph.build(range(1, sc.num_turrets + 1), sc.edges)
     n = len(graph.agents)
     estimator = estimator or estimator_params(sc)
-    profile = profile or ReferenceProfile(duration)
-    plant = Plant(sc)
-    actuators = Actuators(sc.thrust_coefficient, [0.0] * n, limits["rotor_speed_max"])
     agents = {a: AgentEstimator(a, graph.neighbors(a), estimator) for a in graph.agents}
     controllers = {a: AgentController(a, graph.neighbors(a), n, control) for a in graph.agents}
     followers = {a: ReferenceFollower() for a in graph.agents}
@@ -183,13 +188,8 @@ def known_parameter_run(sc: Scenario, duration: float | None = None, control: Co
     """The same law on a twin of the same plant, fed the truth: m, J, z_C, every z_i, v_C, omega
     and the friction the plant really has; the same reference (as the robots receive it), the
     same limits, thrust mismatch and sample-and-hold."""
-    duration = duration or sc.duration
-    limits = limits or limits_for(sc)
-    control = control or excitation_for(sc, limits["rotor_speed_max"])
+    duration, control, profile, plant, actuators = _setup(sc, duration, control, profile, limits)
     n = sc.num_turrets
-    profile = profile or ReferenceProfile(duration)
-    plant = Plant(sc)
-    actuators = Actuators(sc.thrust_coefficient, [0.0] * n, limits["rotor_speed_max"])
     follower = ReferenceFollower()
     no_friction = ControlParams(**{**control.__dict__, "friction_compensation": False})
     rec = ClosedLoopRecord()

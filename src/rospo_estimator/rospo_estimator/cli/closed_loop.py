@@ -15,8 +15,11 @@ import numpy as np
 
 from rospo_estimator.cli.common import _fail
 
-RECORDED = ("/rospo/reference", "/rospo/sim/com_twist", "/rospo/joint_commands", "/rospo/command_error",
-            "/rospo/joint_states", "/rospo/mocap/platform/pose", "/rospo/mocap/platform/twist")
+from rospo_estimator.io import bags
+
+RECORDED = {bags.REFERENCE: bags.TWIST, bags.SIM_COM_TWIST: bags.TWIST, bags.JOINT_COMMANDS: bags.JOINT_STATE,
+            bags.COMMAND_ERROR: bags.WRENCH, bags.JOINT_STATES: bags.JOINT_STATE, bags.PLATFORM_POSE: bags.POSE,
+            bags.PLATFORM_TWIST: bags.TWIST}
 STALL_S = 60.0          # no new sample for this long (start-up included): something is broken
 
 
@@ -26,31 +29,12 @@ def tracking_line(ours, known) -> str:
             f"known-parameter controller: {known[0]:.4f} m/s, {known[1]:.4f} rad/s")
 
 
-def rms_last_third(t, v_c, omega, reference) -> tuple[float, float]:
-    t, v_c, omega, ref = (np.asarray(a, dtype=float) for a in (t, v_c, omega, reference))
-    keep = t >= (2.0 / 3.0) * t[-1]
-    dv = v_c[keep] - ref[keep, :2]
-    return (float(np.sqrt(np.mean(np.sum(dv ** 2, axis=1)))), float(np.sqrt(np.mean((omega[keep] - ref[keep, 2]) ** 2))))
-
-
-def write_setup(sc, out: Path, limits: dict):
-    """platform.yaml (with the actuator limits) and graph.yaml of the scenario."""
-    from rospo_estimator.core.graph import Graph
-    from rospo_estimator.io.files import Platform, graph_yaml, platform_yaml
-    n = sc.num_turrets
-    platform = Platform(sc.name, sc.thrust_coefficient, tuple(f"turret_{i}" for i in range(1, n + 1)), (0.0,) * n,
-                        sc.mass, sc.inertia, None, limits["rotor_speed_max"], None)
-    (out / "platform.yaml").write_text(platform_yaml(platform))
-    graph = Graph.build(range(1, n + 1), sc.edges)
-    (out / "graph.yaml").write_text(graph_yaml(graph))
-    return platform, graph
-
-
 def closed_loop_specs(sc, out: Path, mode: str, control, limits: dict, params_file=None):
     """platform_sim, the bridge and the agents (control on) for scenario `sc`: plain data, so
     that the launch file and the tests see the same."""
     from rospo_bringup.launcher import NodeSpec, node_specs
-    platform, graph = write_setup(sc, out, limits)
+    from rospo_estimator.io.experiment import write_setup
+    graph = write_setup(sc, out, limits["rotor_speed_max"])
     specs = [NodeSpec("platform_sim", "rospo_estimator", "platform_sim",
                       {"scenario": sc.name, "mode": mode, "duration": float(sc.duration),
                        "truth_file": str(out / "truth.npz"), "reference": "profile",
@@ -61,7 +45,7 @@ def closed_loop_specs(sc, out: Path, mode: str, control, limits: dict, params_fi
         spec.parameters["control"] = True
         spec.parameters.update(CONTROL_CONVERGED)
         spec.parameters.update({k: float(v) for k, v in control.__dict__.items() if not isinstance(v, bool)})
-    return specs, platform, graph
+    return specs
 
 
 class _Recorder:
@@ -81,7 +65,7 @@ class _Recorder:
 
     def _got(self, topic, kind, raw) -> None:
         self.messages.append((topic, kind, time.time_ns(), bytes(raw)))
-        if topic == "/rospo/sim/com_twist":
+        if topic == bags.SIM_COM_TWIST:
             self.com_twists += 1
             self.last_progress = time.monotonic()
 
@@ -115,17 +99,15 @@ def cmd_closed_loop(args) -> None:
             _fail(f"--rotor-speed-max must be positive, got {args.rotor_speed_max}")
         limits = {**limits, "rotor_speed_max": args.rotor_speed_max}
     control = cl.excitation_for(sc, limits["rotor_speed_max"])
-    specs, platform, graph = closed_loop_specs(sc, out, mode, control, limits)
+    specs = closed_loop_specs(sc, out, mode, control, limits)
     n = sc.num_turrets
-    topics = {t: k for t, k in zip(RECORDED, ("geometry_msgs/msg/TwistStamped",) * 2 + (
-        "sensor_msgs/msg/JointState", "geometry_msgs/msg/WrenchStamped", "sensor_msgs/msg/JointState",
-        "geometry_msgs/msg/PoseStamped", "geometry_msgs/msg/TwistStamped"))}
+    topics = dict(RECORDED)
     for i in range(1, n + 1):
-        topics[f"/agent_{i}/estimate"] = "rospo_msgs/msg/LoadEstimate"
-        topics[f"/agent_{i}/force_command"] = "geometry_msgs/msg/WrenchStamped"
-        topics[f"/agent_{i}/force"] = "geometry_msgs/msg/WrenchStamped"
-        topics[f"/agent_{i}/contact_twist"] = "geometry_msgs/msg/TwistStamped"
-        topics[f"/rospo/mocap/turret_{i}/twist"] = "geometry_msgs/msg/TwistStamped"
+        topics[f"/agent_{i}/estimate"] = bags.LOAD_ESTIMATE
+        topics[f"/agent_{i}/force_command"] = bags.WRENCH
+        topics[f"/agent_{i}/force"] = bags.WRENCH
+        topics[f"/agent_{i}/contact_twist"] = bags.TWIST
+        topics[bags.turret_twist(f"turret_{i}")] = bags.TWIST
     steps = int(round(sc.duration * sc.rate_hz)) + 1
     print(f"rospo closed-loop: {sc.name} ({n} robots, {sc.rate_hz:g} Hz, {sc.duration:g} s), {mode}; "
           f"simulator, bridge and {n} agents with control on; results in {out}", flush=True)
@@ -178,10 +160,9 @@ def cmd_closed_loop(args) -> None:
 
 
 def _switch_text(metrics) -> str:
-    at = [v for v in metrics["switched_at_s"].values()]
-    if not at or any(v is None for v in at):
-        return "never (some robot's estimates did not converge: it kept exciting)" if not all(v is None for v in at) \
-            else "never (the estimates did not converge: the robots kept exciting)"
+    at = list(metrics["switched_at_s"].values())
+    if None in at:
+        return "never (not every robot's estimates converged: the robots kept exciting)"
     return f"{min(at):.1f}-{max(at):.1f} s"
 
 
@@ -194,7 +175,7 @@ def score(sc, out: Path, messages, control, limits, kill, args) -> dict:
     from rospo_estimator.nodes.convert import estimate_from_ros, to_ns
     from rospo_estimator.nodes.player import message_class
     truth = np.load(out / "truth.npz")
-    ours = rms_last_third(truth["t"], truth["v_c"], truth["omega"], truth["reference"])
+    ours = cl.rms_last_third(truth["t"], truth["v_c"], truth["omega"], truth["reference"])
     known_rec = cl.known_parameter_run(sc, sc.duration, control, limits=limits)
     metrics_limits = {"rotor_speed_max_rad_s": limits["rotor_speed_max"],
                       "turret_commands_limited_fraction_known": known_rec.saturated_fraction}
@@ -217,14 +198,14 @@ def score(sc, out: Path, messages, control, limits, kill, args) -> dict:
                                       "converged": e.converged}
             if e.sample % 10 == 0:
                 series[e.agent_id].append((t, e.mass, e.inertia))
-        elif topic == "/rospo/command_error":
+        elif topic == bags.COMMAND_ERROR:
             msg = deserialize_message(raw, message_class(kind))
             errors.append(math.hypot(msg.wrench.force.x, msg.wrench.force.y))
         elif topic.endswith("/force_command"):
             msg = deserialize_message(raw, message_class(kind))
             asked.setdefault(to_ns(msg.header.stamp), {})[int(topic.split("_")[1].split("/")[0])] = (
                 msg.wrench.force.x, msg.wrench.force.y)
-        elif topic == "/rospo/joint_commands":
+        elif topic == bags.JOINT_COMMANDS:
             msg = deserialize_message(raw, message_class(kind))
             told[to_ns(msg.header.stamp)] = [(msg.velocity[2 * i], msg.position[2 * i + 1]) for i in range(n)]
     torque_errors = _torque_errors(sc, truth, asked, told)

@@ -22,7 +22,7 @@ from rospo_estimator.core.messages import (CONVERGED_INERTIA, CONVERGED_MASS, CO
                        STAGE_MEAN_FORCE, STAGE_RATE, STAGE_RELATIVE_POSITION, STAGE_RELATIVE_VELOCITY,
                        STAGE_TORQUE, Estimate, ExchangeMessage, Measurement)
 from rospo_estimator.core.params import EstimatorParams
-from rospo_estimator.core.planar import rotate
+from rospo_estimator.core.planar import rotate, velocity_at
 from rospo_estimator.core.rotation_fit import RotationFit
 
 NAN2 = (NAN, NAN)
@@ -162,13 +162,14 @@ class AgentEstimator:
         rates = self._step_edges(stamp)
         self.omega = sum(rates) / len(rates) if rates else NAN
         omega = 0.0 if math.isnan(self.omega) else self.omega
-        pairs = [pair for j, _ in self._live(stamp) if (pair := self._paired(j)) is not None]
+        live = self._live(stamp)           # the neighbours still heard from, once per sample
+        pairs = [pair for j, _ in live if (pair := self._paired(j)) is not None]
         state, z_i = self._step_centroid(pairs, omega)
         mean = self._step_consensus(measurement, z_i, state, pairs)
         n = self.params.num_agents
         total_force = (n * mean[0], n * mean[1])          # f~ = n f_mean (n known, as the thesis)
         total_torque = n * mean[2]
-        kinematics = self._kinematics_settled(stamp, omega, z_i)
+        kinematics = self._kinematics_settled(stamp, omega, z_i, live)
         self._track_departed(stamp, omega, z_i)
         z_c = self._step_dynamics(stamp, omega, z_i, measurement.velocity, total_force, total_torque)
         inertia, inertia_std, mass, mass_std, converged = self._agreed(mean)
@@ -176,7 +177,7 @@ class AgentEstimator:
             z_c = NAN2
         converged = self._held(stamp, converged, inertia, mass)
         self._converged_age = self._converged_age + 1 if converged & _DYNAMICS == _DYNAMICS else 0
-        self.converged_age = min([self._converged_age, *(m.converged_age + 1 for _, m in self._live(stamp))])
+        self.converged_age = min([self._converged_age, *(m.converged_age + 1 for _, m in live)])
         own = self._own
         z_c_std = own.com_std if not math.isnan(z_c[0]) else NAN
         v_c = self._com_velocity(omega, z_i, z_c, measurement.velocity)
@@ -276,7 +277,7 @@ class AgentEstimator:
         self._centroid_mean = (mean[_CENTROID_AT], mean[_CENTROID_AT + 1])
         return mean
 
-    def _kinematics_settled(self, stamp: int, omega: float, z_i) -> bool:
+    def _kinematics_settled(self, stamp: int, omega: float, z_i, live) -> bool:
         """Whether all our edge lengths have settled. From then on, our longest edge is our body
         frame, and we track when our z_i has settled (it stayed within centroid_settle_tol of
         one value in the body frame for fit_delay s, low-passed: the centroid consensus
@@ -309,7 +310,7 @@ class AgentEstimator:
             self._own_age += 1
             # Each neighbour still heard from, by its newest message: a late one only makes the
             # count smaller; a silent one (dead) no longer holds the team back.
-            self.team_age = min([self._own_age, *(m.team_age + 1 for _, m in self._live(stamp))])
+            self.team_age = min([self._own_age, *(m.team_age + 1 for _, m in live)])
         return True
 
     def _track_departed(self, stamp: int, omega: float, z_i) -> None:
@@ -391,8 +392,7 @@ class AgentEstimator:
     @staticmethod
     def _com_velocity(omega: float, z_i, z_c, velocity):
         """Stage 10: v_C = v_i - omega Q (z_i + z_C)."""
-        rx, ry = z_i[0] + z_c[0], z_i[1] + z_c[1]
-        return (velocity[0] + omega * ry, velocity[1] - omega * rx)
+        return velocity_at(velocity, omega, (z_i[0] + z_c[0], z_i[1] + z_c[1]))
 
     def _agreed(self, mean):
         """(J, its std, m, its std, converged bits) to report: the network's average where

@@ -10,27 +10,26 @@ m u_c becomes m u_c + b v_C + c sgn(v_C), J u_w likewise.
 Before its estimates are converged a robot cannot justify the law (with a wrong m or J it is a
 different controller, with a wrong z_C a wrong torque). rospo's choice: it *excites*, with a
 pattern that needs no estimate at all, so that the estimator gets the data it needs:
-- a squeeze: every edge (i, j) pushes its two ends opposite, +-a along a world direction that
-  turns at the excitation rate. The forces cancel, the torque about any point does not: like
-  the rotating field of a synchronous motor, it drags the load round at that rate, whatever the
-  geometry (the lengths need omega of one sign);
-- a common push, the same small force on every robot along a direction turning at another rate,
-  so that the CoM accelerates (the mass and z_C need that).
-The push grows while the motion it causes stays below a target (friction nobody measured may
-hold the load still), and shrinks when it overshoots.
-Once every robot's m, J and z_C are flagged converged (the estimator's converged bits, held
-5 s, and min-flooded over the graph like the settling count) all robots switch to the law,
-for good, with m, J and the friction as they were then. Nothing here knows the geometry, the graph beyond the robot's edges, or n beyond
-num_agents.
+- a couple on every edge (i, j): its two ends push opposite, first along a world direction
+  that turns at the excitation rate (the forces cancel, the torque does not: it starts the
+  load turning whatever the geometry), then along the ends' relative velocity, which keeps the
+  turn's sense (the lengths need omega of one sign), regulated to a wobbling speed;
+- a common push, the same force on every robot along a direction turning at another rate, so
+  that the CoM accelerates (the mass and z_C need that);
+- once the robot's z_i, omega and sum |z_k|^2 are known: the law's own structure with PIs in
+  place of m and J, tracking an exciting twist like an operator's.
+Every force is bounded by excite_max. Once every robot's m, J and z_C are flagged converged
+(the estimator's converged bits, held 5 s, and min-flooded over the graph like the settling
+count) all robots switch to the law, for good, with m, J and the friction as they were then.
+Nothing here knows the geometry, the graph beyond the robot's edges, or n beyond num_agents.
 """
 import math
 from dataclasses import dataclass
 
 from rospo_estimator.core.friction import RATE_EPS, SPEED_EPS, smooth_sign
-from rospo_estimator.core.messages import CONVERGED_INERTIA, CONVERGED_MASS, CONVERGED_Z_C, Estimate
-from rospo_estimator.core.planar import rotate
+from rospo_estimator.core.messages import Estimate
+from rospo_estimator.core.planar import rotate, velocity_at
 
-CONVERGED_FOR_CONTROL = CONVERGED_MASS | CONVERGED_INERTIA | CONVERGED_Z_C
 EXCITE, TRACK = "excite", "track"
 
 
@@ -38,12 +37,12 @@ EXCITE, TRACK = "excite", "track"
 class ControlParams:
     gain_velocity: float = 2.0        # k_v, 1/s
     gain_rate: float = 4.0            # k_w, 1/s
-    # The excitation before convergence: squeeze force per edge end (N), common push (N), and
-    # the rates at which their directions turn (rad/s); the defaults are what
-    # closed_loop.excitation_for gives ROSPO (a tenth of a turret's 4 N for both, at most half
-    # of it); the squeeze's rate ramps up over
-    # excite_ramp s; the speeds the excitation regulates to wobble by +-excite_wobble of
-    # themselves over excite_period s (J needs d omega / dt, m needs d v / dt).
+    # The excitation before convergence: couple force per edge end (N), common push (N), and
+    # the rates at which their directions turn (rad/s), the couples' ramping up over
+    # excite_ramp s. The speeds the excitation regulates to wobble by +-excite_wobble of
+    # themselves over excite_period s (J needs d omega / dt, m needs d v / dt), and what it
+    # feeds back is low-passed over excite_filter s. The defaults are what
+    # closed_loop.excitation_for gives ROSPO (a tenth of a turret's 4 N for both, at most half).
     excite_squeeze: float = 0.4
     excite_push: float = 0.4
     excite_rate: float = 0.5
@@ -214,7 +213,7 @@ class Excitation:
         ref_w = tr.sign * r * ((1.0 + 0.375 * math.sin(2 * math.pi * s / 7.0)) if s < 20.0 else
                                math.cos(2 * math.pi * (s - 20.0) / 11.0) + 0.44 * math.sin(2 * math.pi * (s - 20.0) / 3.7))
         zx, zy = z_i
-        vgx, vgy = velocity[0] + omega * zy, velocity[1] - omega * zx      # the centroid's velocity
+        vgx, vgy = velocity_at(velocity, omega, z_i)      # the centroid's velocity
         # Fed back low-passed (over excite_filter s) and gently: forces that follow the
         # velocity noise would correlate the fits' regressors with their noise.
         a_lp = min(1.0, dt / p.excite_filter) if p.excite_filter > 0 else 1.0
@@ -294,8 +293,7 @@ class AgentController:
         else:
             return None
         z_c = self._z_c
-        v_c = e.v_c if math.isfinite(e.v_c[0]) else (velocity[0] + omega * (e.z_i[1] + z_c[1]),
-                                                      velocity[1] - omega * (e.z_i[0] + z_c[0]))
+        v_c = e.v_c if math.isfinite(e.v_c[0]) else velocity_at(velocity, omega, (e.z_i[0] + z_c[0], e.z_i[1] + z_c[1]))
         mass, inertia, friction, rotational_friction = self._held
         z_i, z_norm2 = e.z_i, e.z_norm2_sum
         if e.departed:
@@ -329,16 +327,16 @@ class AgentController:
         sy = sum(z[1] for z in e.departed.values())
         dx, dy = -sx / n_left, -sy / n_left
         s_left = s - sum(z[0] ** 2 + z[1] ** 2 for z in e.departed.values()) - n_left * (dx * dx + dy * dy)
-        rx, ry = zi[0] + zc[0], zi[1] + zc[1]
-        v_c = (velocity[0] + omega * ry, velocity[1] - omega * rx)
+        v_c = velocity_at(velocity, omega, (zi[0] + zc[0], zi[1] + zc[1]))
         return (zi[0] - dx, zi[1] - dy), (zc[0] + dx, zc[1] + dy), s_left, v_c
 
 
 def _ready(e: Estimate, n: int) -> bool:
     """Every robot's m, J and z_C converged, as far as the flooded count can tell: a count of
-    n exceeds the graph's diameter, so no robot is still unconverged."""
-    return (e.team_converged_age >= n and (e.converged & CONVERGED_FOR_CONTROL) == CONVERGED_FOR_CONTROL
-            and math.isfinite(e.z_norm2_sum) and math.isfinite(e.mass) and math.isfinite(e.inertia))
+    n exceeds the graph's diameter, so no robot is still unconverged (the count includes this
+    robot's own, which is 0 unless its converged bits are set)."""
+    return (e.team_converged_age >= n and math.isfinite(e.z_norm2_sum) and math.isfinite(e.mass)
+            and math.isfinite(e.inertia))
 
 
 class ReferenceFollower:

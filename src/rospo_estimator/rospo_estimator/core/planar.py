@@ -20,5 +20,10 @@ def rotate(a: Vec, angle: float) -> Vec:
     return (c * a[0] - s * a[1], s * a[0] + c * a[1])
 
 
+def velocity_at(v_a: Vec, omega: float, r: Vec) -> Vec:
+    """The velocity of the body point r from point a, given a's: v_a - omega Q r (stage 10)."""
+    return (v_a[0] + omega * r[1], v_a[1] - omega * r[0])
+
+
 def is_finite(*values: float) -> bool:
     return all(math.isfinite(v) for v in values)

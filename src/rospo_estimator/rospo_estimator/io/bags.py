@@ -10,9 +10,15 @@ from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 JOINT_STATES = "/rospo/joint_states"
 PLATFORM_POSE = "/rospo/mocap/platform/pose"
 PLATFORM_TWIST = "/rospo/mocap/platform/twist"
+# The closed loop (interfaces.md section 6), and the simulator's truth for recording.
+REFERENCE = "/rospo/reference"
+JOINT_COMMANDS = "/rospo/joint_commands"
+COMMAND_ERROR = "/rospo/command_error"
+SIM_COM_TWIST = "/rospo/sim/com_twist"
 POSE = "geometry_msgs/msg/PoseStamped"
 TWIST = "geometry_msgs/msg/TwistStamped"
 JOINT_STATE = "sensor_msgs/msg/JointState"
+WRENCH = "geometry_msgs/msg/WrenchStamped"
 LOAD_ESTIMATE = "rospo_msgs/msg/LoadEstimate"
 
 

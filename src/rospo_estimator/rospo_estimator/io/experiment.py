@@ -109,6 +109,19 @@ def _quaternion(store, yaw: float):
     return Q(x=0.0, y=0.0, z=math.sin(0.5 * yaw), w=math.cos(0.5 * yaw))
 
 
+def write_setup(sc, out: Path, rotor_speed_max: float = math.inf) -> Graph:
+    """A scenario's out/platform.yaml (turret_1..n, the reference m and J, the rotor limit if
+    any) and out/graph.yaml; returns the graph."""
+    n = sc.num_turrets
+    turrets = tuple(f"turret_{i}" for i in range(1, n + 1))
+    platform = Platform(sc.name, sc.thrust_coefficient, turrets, (0.0,) * n, sc.mass, sc.inertia,
+                        rotor_speed_max=rotor_speed_max)
+    (out / "platform.yaml").write_text(platform_yaml(platform))
+    graph = Graph.build(range(1, n + 1), sc.edges)
+    (out / "graph.yaml").write_text(graph_yaml(graph))
+    return graph
+
+
 def write_experiment(traj, out_dir, compress: bool = True) -> Path:
     """A simulated Trajectory as out_dir/{bag/, platform.yaml, graph.yaml, truth.npz}; returns the bag path."""
     out = Path(out_dir)
@@ -116,9 +129,7 @@ def write_experiment(traj, out_dir, compress: bool = True) -> Path:
     sc = traj.scenario
     n = sc.num_turrets
     turrets = [f"turret_{i}" for i in range(1, n + 1)]
-    platform = Platform(sc.name, sc.thrust_coefficient, tuple(turrets), (0.0,) * n, sc.mass, sc.inertia)
-    (out / "platform.yaml").write_text(platform_yaml(platform))
-    (out / "graph.yaml").write_text(graph_yaml(Graph.build(range(1, n + 1), sc.edges)))
+    write_setup(sc, out)
     m = traj.measured
     stamps = traj.stamps_ns + EPOCH_NS
     np.savez_compressed(out / "truth.npz", stamps_ns=stamps, v_c=traj.v_c, omega=traj.omega, f_i=traj.f_i,

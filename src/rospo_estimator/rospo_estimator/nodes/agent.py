@@ -22,6 +22,7 @@ from rclpy.parameter import Parameter
 
 from rospo_msgs.msg import Exchange, LoadEstimate
 
+from rospo_estimator.io import bags
 from rospo_estimator.nodes import qos
 from rospo_estimator.core.agent import AgentEstimator
 from rospo_estimator.core.control import AgentController, ControlParams, ReferenceFollower
@@ -29,8 +30,6 @@ from rospo_estimator.core.params import EstimatorParams
 from rospo_estimator.nodes.util import declare_estimator_params, parameter_from_args, required, run
 from rospo_estimator.nodes.convert import (estimate_to_ros, exchange_from_ros, exchange_to_ros, measurement,
                                            stamp_header, to_ns)
-
-REFERENCE = "/rospo/reference"
 
 
 def default_name(args=None) -> str:
@@ -92,7 +91,7 @@ class AgentNode(Node):
             self.controller = AgentController(agent_id, self.core.neighbors, num_agents, control)
             self.reference = ReferenceFollower()
             self._command_pub = self.create_publisher(WrenchStamped, f"/agent_{agent_id}/force_command", pub_qos)
-            self.create_subscription(TwistStamped, REFERENCE, self._on_reference, in_qos)
+            self.create_subscription(TwistStamped, bags.REFERENCE, self._on_reference, in_qos)
         ts = f"Ts {sample_time:g} s" if sample_time else f"Ts from the first {_INFER_SAMPLES} input stamps"
         self.get_logger().info(f"agent {agent_id}: neighbours {list(self.core.neighbors)} of {num_agents}, "
                                f"mode {self.mode}, {ts}" + (", control on" if self.controller else ""))

@@ -22,13 +22,10 @@ from sensor_msgs.msg import JointState
 
 from rospo_estimator.io import bags
 from rospo_estimator.nodes import qos
-from rospo_estimator.io.bridge_core import Actuators, BridgeCore, CommandCore, rotor_joint, servo_joint
+from rospo_estimator.io.bridge_core import Actuators, BridgeCore, CommandCore, yaw_from_quaternion
 from rospo_estimator.io.files import ConfigError, load_platform
 from rospo_estimator.nodes.util import required, run
-from rospo_estimator.nodes.convert import stamp_header, to_ns
-
-JOINT_COMMANDS = "/rospo/joint_commands"
-COMMAND_ERROR = "/rospo/command_error"
+from rospo_estimator.nodes.convert import joint_names, joint_state, stamp_header, to_ns
 
 
 class BridgeNode(Node):
@@ -69,9 +66,10 @@ class BridgeNode(Node):
             self.create_timer(0.002, self._poll_mavlink)
         self.commands = CommandCore(Actuators(p.thrust_coefficient, p.servo_offsets, p.rotor_speed_max, p.servo_range),
                                     n, self.mode == "lockstep")
-        self._joint_names = [name for t in p.turrets for name in (rotor_joint(t), servo_joint(t))]
-        self._joint_pub = self.create_publisher(JointState, JOINT_COMMANDS, out_qos)
-        self._error_pub = self.create_publisher(WrenchStamped, COMMAND_ERROR, out_qos)
+        self._joint_names = joint_names(p.turrets)
+        self._joint_pub = self.create_publisher(JointState, bags.JOINT_COMMANDS, out_qos)
+        self._error_pub = self.create_publisher(WrenchStamped, bags.COMMAND_ERROR, out_qos)
+        self._both = _BothWays(self.core, self.commands)
         for i in range(n):
             self.create_subscription(WrenchStamped, f"/agent_{i + 1}/force_command",
                                      lambda msg, i=i: self._on_command(i, msg), in_qos)
@@ -84,9 +82,7 @@ class BridgeNode(Node):
 
     def _on_pose(self, msg: PoseStamped) -> None:
         q = msg.pose.orientation
-        stamp = to_ns(msg.header.stamp)
-        self.core.platform_pose(stamp, q.x, q.y, q.z, q.w)
-        self.commands.yaw.add(stamp, self.core.yaw.at(stamp))
+        self._both.platform_yaw(to_ns(msg.header.stamp), yaw_from_quaternion(q.x, q.y, q.z, q.w))
         self._flush()
         self._flush_commands()
 
@@ -96,12 +92,7 @@ class BridgeNode(Node):
 
     def _flush_commands(self) -> None:
         for stamp, joints, error in self.commands.resolve():
-            out = JointState()
-            stamp_header(out.header, stamp, "platform")
-            out.name = self._joint_names
-            out.position = [v for rotor, servo in joints for v in (0.0, servo)]
-            out.velocity = [v for rotor, servo in joints for v in (rotor, 0.0)]
-            self._joint_pub.publish(out)
+            self._joint_pub.publish(joint_state(stamp, self._joint_names, joints))
             err = WrenchStamped()
             stamp_header(err.header, stamp)
             err.wrench.force.x, err.wrench.force.y = error
@@ -114,10 +105,7 @@ class BridgeNode(Node):
         self._flush()
 
     def _poll_mavlink(self) -> None:
-        if self.mavlink.poll(self.core):
-            yaw = self.core.yaw
-            for stamp, value in zip(yaw.stamps[-50:], yaw.values[-50:]):
-                self.commands.yaw.add(stamp, value)
+        if self.mavlink.poll(self._both):
             self._flush()
             self._flush_commands()
 
@@ -141,6 +129,21 @@ class BridgeNode(Node):
         self.get_logger().info(f"bridge: {self.published} samples published{back}")
         if self.mavlink is not None:
             self.mavlink.close()
+
+
+class _BothWays:
+    """The bridge core as its inputs see it, with the yaw going to the way back as well: the
+    forward path forgets yaw values once their samples are out, the commands come later."""
+
+    def __init__(self, core: BridgeCore, commands: CommandCore):
+        self._core, self._commands = core, commands
+
+    def platform_yaw(self, stamp: int, yaw: float) -> None:
+        self._core.platform_yaw(stamp, yaw)
+        self._commands.yaw.add(stamp, yaw)
+
+    def __getattr__(self, name):
+        return getattr(self._core, name)
 
 
 def main(argv=None) -> None:

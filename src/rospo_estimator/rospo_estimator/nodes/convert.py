@@ -1,6 +1,7 @@
 """ROS messages <-> the core's dataclasses, field for field, stamps as integer nanoseconds."""
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import TwistStamped, WrenchStamped
+from sensor_msgs.msg import JointState
 
 from rospo_msgs.msg import Exchange, LoadEstimate
 
@@ -23,6 +24,23 @@ def stamp_header(header, ns: int, frame: str = "world"):
     header.stamp = to_time(ns)
     header.frame_id = frame
     return header
+
+
+def joint_names(turrets) -> list[str]:
+    """turret_<i>_rotor, turret_<i>_servo for each turret, in turn: the JointState layout rospo writes."""
+    from rospo_estimator.io.bridge_core import rotor_joint, servo_joint
+    return [name for t in turrets for name in (rotor_joint(t), servo_joint(t))]
+
+
+def joint_state(stamp: int, names: list[str], joints) -> JointState:
+    """A JointState on joint_names' layout: each rotor's velocity (rad/s) and servo's position
+    (rad, platform frame), from [(rotor, servo)] per turret; the other fields 0."""
+    msg = JointState()
+    stamp_header(msg.header, stamp, "platform")
+    msg.name = names
+    msg.position = [v for _, servo in joints for v in (0.0, servo)]
+    msg.velocity = [v for rotor, _ in joints for v in (rotor, 0.0)]
+    return msg
 
 
 def measurement(twist: TwistStamped, wrench: WrenchStamped) -> Measurement:

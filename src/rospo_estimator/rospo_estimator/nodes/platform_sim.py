@@ -22,16 +22,11 @@ from sensor_msgs.msg import JointState
 
 from rospo_estimator.closed_loop import ReferenceProfile
 from rospo_estimator.io import bags
-from rospo_estimator.io.bridge_core import rotor_joint, servo_joint
 from rospo_estimator.nodes import qos
-from rospo_estimator.nodes.convert import stamp_header, to_ns
+from rospo_estimator.nodes.convert import joint_names, joint_state, stamp_header, to_ns
 from rospo_estimator.nodes.util import run
 from rospo_estimator.sim.generator import by_name
 from rospo_estimator.sim.plant import Plant
-
-JOINT_COMMANDS = "/rospo/joint_commands"
-REFERENCE = "/rospo/reference"
-COM_TWIST = "/rospo/sim/com_twist"
 
 
 class PlatformSimNode(Node):
@@ -64,13 +59,11 @@ class PlatformSimNode(Node):
         self._twist_pub = self.create_publisher(TwistStamped, bags.PLATFORM_TWIST, out_qos)
         self._turret_pose = [self.create_publisher(PoseStamped, bags.turret_pose(t), out_qos) for t in self.turrets]
         self._turret_twist = [self.create_publisher(TwistStamped, bags.turret_twist(t), out_qos) for t in self.turrets]
-        self._reference_pub = self.create_publisher(TwistStamped, REFERENCE, out_qos)
-        self._truth_pub = self.create_publisher(TwistStamped, COM_TWIST, qos.estimate_qos())
-        self.create_subscription(JointState, JOINT_COMMANDS, self._on_commands, in_qos)
-        self._index = {}
-        for i, t in enumerate(self.turrets):
-            self._index[rotor_joint(t)] = (i, True)
-            self._index[servo_joint(t)] = (i, False)
+        self._reference_pub = self.create_publisher(TwistStamped, bags.REFERENCE, out_qos)
+        self._truth_pub = self.create_publisher(TwistStamped, bags.SIM_COM_TWIST, qos.estimate_qos())
+        self.create_subscription(JointState, bags.JOINT_COMMANDS, self._on_commands, in_qos)
+        self._names = joint_names(self.turrets)
+        self._index = {name: (k // 2, k % 2 == 0) for k, name in enumerate(self._names)}   # (turret, is rotor)
         self._commands = [(0.0, 0.0)] * self.sc.num_turrets
         self._waiting: int | None = None        # lockstep: the stamp whose commands we wait for
         self._ready_since: float | None = None
@@ -87,7 +80,7 @@ class PlatformSimNode(Node):
         if self.started:
             return
         present = (self.count_subscribers(bags.turret_twist(self.turrets[0])) > 0
-                   and self.count_publishers(JOINT_COMMANDS) > 0
+                   and self.count_publishers(bags.JOINT_COMMANDS) > 0
                    and all(self.count_publishers(f"/agent_{i}/force_command") > 0
                            for i in range(1, self.sc.num_turrets + 1)))
         if not present:
@@ -149,12 +142,7 @@ class PlatformSimNode(Node):
             msg.twist.angular.z = ref.omega
             self._reference_pub.publish(msg)
             self._truth["reference"].append((*ref.velocity, ref.omega))
-        joints = JointState()
-        stamp_header(joints.header, stamp, "platform")
-        joints.name = [name for t in self.turrets for name in (rotor_joint(t), servo_joint(t))]
-        joints.position = [v for r, s in zip(sample.rotor_speed, sample.servo) for v in (0.0, s)]
-        joints.velocity = [v for r, s in zip(sample.rotor_speed, sample.servo) for v in (r, 0.0)]
-        self._joints_pub.publish(joints)
+        self._joints_pub.publish(joint_state(stamp, self._names, list(zip(sample.rotor_speed, sample.servo))))
         self._pose_pub.publish(_pose(stamp, sample.p_c, sample.yaw))
         self._twist_pub.publish(_twist(stamp, sample.v_c, sample.omega))
         for i in range(self.sc.num_turrets):

@@ -8,7 +8,7 @@ import random
 from rospo_estimator.sim.scenario import Operator
 
 
-def _smoothstep(s: float) -> tuple[float, float]:
+def smoothstep(s: float) -> tuple[float, float]:
     """Value and derivative of 3s^2 - 2s^3 on [0, 1]."""
     s = min(1.0, max(0.0, s))
     return s * s * (3.0 - 2.0 * s), 6.0 * s * (1.0 - s)
@@ -60,7 +60,7 @@ class Reference:
         i = max(0, min(len(segs) - 1, next((k for k, s in enumerate(segs) if s[0] > t), len(segs)) - 1))
         start, *now = segs[i]
         before = segs[i - 1][1:] if i > 0 else now
-        blend, dblend = _smoothstep((t - start) / 1.0)
+        blend, dblend = smoothstep((t - start) / 1.0)
         val = [b + blend * (n - b) for b, n in zip(before, now)]
         der = [dblend * (n - b) for b, n in zip(before, now)]
         return (val[0], val[1]), (der[0], der[1]), val[2], der[2]
@@ -79,7 +79,7 @@ class Reference:
         if t < op.spin_until:
             return v, dv, op.rate * (1.0 + 0.4 * sw), op.rate * 0.4 * dsw
         # Blend from the spinning reference to a zero-mean chirp over 3 s.
-        blend, dblend = _smoothstep((t - op.spin_until) / 3.0)
+        blend, dblend = smoothstep((t - op.spin_until) / 3.0)
         om = op.rate * ((1.0 - blend) * (1.0 + 0.4 * sw) + blend * 1.2 * sw)
         dom = op.rate * (-dblend / 3.0 * (1.0 + 0.4 * sw) + (1.0 - blend) * 0.4 * dsw
                          + 1.2 * (dblend / 3.0 * sw + blend * dsw))
