@@ -87,7 +87,8 @@ def test_a_wrong_friction_model_does_not_poison_the_network():
 @pytest.mark.parametrize("field, value", [
     ("flow", (math.inf,) + (0.0,) * 32), ("flow", (1e308, 1e308) + (0.0,) * 31),
     ("velocity", (math.nan, 0.0)), ("centroid", (0.0, -math.inf)),
-    ("edge_z", (math.inf, -math.inf)), ("omega", -math.inf)])
+    ("edge_z", (math.inf, -math.inf)), ("omega", -math.inf), ("com", (math.inf, 0.0)), ("com_std", -1.0),
+    ("com_std", math.inf), ("com_age", -1)])
 def test_message_checks(field, value):
     from rospo_estimator.core.messages import ExchangeMessage
     ok = ExchangeMessage(1, 0, 10, 1, (0.0, 0.0), (0.0, 0.0), math.nan, (2,), (math.nan, math.nan), (0.0,) * 33)

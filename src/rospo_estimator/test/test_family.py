@@ -81,3 +81,34 @@ def test_family_members_meet_the_targets_and_never_claim_a_wrong_convergence(see
         assert scores[q]["converged_wrong"] == 0, (q, scores[q])
         assert scores[q]["ready_last_third"] == 1.0
     assert scores["z_c"]["rms_last_third"] < 0.2 * scores["com_offset_m"]        # zero would give 100 %
+
+
+def test_on_a_slow_star_every_robot_publishes_the_best_placed_robots_values():
+    """Ten robots on a star at 50 Hz: the leaves see the net wrench through one hub, late, and
+    their own fits cannot vouch for J and z_C. They publish the team's precision-weighted J and
+    m and the hub's relayed z_C instead, inside the lab targets, never NaN in the last third."""
+    from rospo_estimator.core.graph import Graph
+    from rospo_estimator.core.network import NetworkRunner
+    from rospo_estimator.core.params import EstimatorParams
+    from rospo_estimator.sim.inputs import agent_samples
+    sc = scenario(175, noise="lab", rate_hz=50.0)
+    assert sc.graph_kind == "star" and sc.num_turrets == 10
+    traj = PlatformSimulator(sc).run()
+    n = sc.num_turrets
+    net = NetworkRunner(Graph.build(range(1, n + 1), sc.edges), EstimatorParams(num_agents=n, sample_time=1 / sc.rate_hz))
+    tail = 2 * len(traj.t) // 3
+    errors, own = [], []
+    for k, sample in enumerate(agent_samples(traj)):
+        estimates = net.step(sample)
+        if k >= tail:
+            for a, e in estimates.items():
+                errors.append((abs(e.mass / sc.mass - 1), abs(e.inertia / sc.inertia - 1),
+                               math.dist(e.z_c, traj.z_c[k])))
+                own.append(abs(net.agents[a]._own.inertia / sc.inertia - 1))
+    errors = np.array(errors)
+    assert np.all(np.isfinite(errors))
+    rms = np.sqrt(np.mean(errors ** 2, axis=0))
+    assert rms[0] < 0.05 and rms[1] < 0.05 and rms[2] < min(0.02, 0.2 * sc.com_offset), rms
+    # What the robots' own fits give, NaN (not vouched for) counted as a miss: worse.
+    own = np.where(np.isfinite(own), own, 1.0)
+    assert np.sqrt(np.mean(own ** 2)) > 2 * rms[1]

@@ -15,3 +15,6 @@ uint32 team_age               # samples for which every robot's z_i has been set
 uint32 converged_age          # samples for which every robot's m, J and z_C have been converged, as far as this robot knows
 uint32[] departed_ids         # robots found gone (silent beyond the neighbour timeout), flooded
 float64[] departed_z          # their z (world frame, at this message's stamp), x then y
+float64[2] com                # the most certain z_C this robot knows, own or relayed: world frame, at this stamp, m
+float64 com_std               # its standard deviation, m (NaN: none known)
+uint32 com_age                # samples since the robot that fitted it did so

@@ -29,7 +29,7 @@ NAN2 = (NAN, NAN)
 _HISTORY = 64   # own velocities kept for pairing with late neighbour messages
 _BRIDGE_SAMPLES = 5   # an edge steps over this many lost samples; more restart its window
 _FRAME_SPEED = 3.0    # the body frame follows its edge fully above this many direction thresholds ...
-_FRAME_GAIN = 0.1     # ... with this gain per sample
+_FRAME_GAIN = 0.1
 # Channels of the agreement average after the three of stages 7-8: weights and weighted values.
 # z_C is not among them: it turns with the load, and an average consensus of a rotating vector
 # lags it by several centimetres on slow graphs, while every robot's own z_C is already close.
@@ -40,6 +40,11 @@ _CENTROID = ("z_x", "z_y")
 _DYNAMICS = CONVERGED_MASS | CONVERGED_INERTIA | CONVERGED_Z_C
 _CHANNELS = 3 + len(_AGREED) + len(_CENTROID) + 1
 _CENTROID_AT = 3 + len(_AGREED)
+# The agreement average weighs each robot's value by its precision, (publish bound / relative
+# std)^2: 1 for a value just good enough to publish, at most this. On slow graphs (stars, long
+# paths) the robots far from the middle see the net wrench late and fit poorly; the team's
+# value is then the best-placed robot's, not an even mix.
+_MAX_WEIGHT = 1e6
 
 
 class AgentEstimator:
@@ -96,6 +101,10 @@ class AgentEstimator:
         self._centroid_since: int | None = None
         self._centroid_anchor: tuple[int, tuple[float, float]] | None = None
         self._centroid_body: tuple[float, float] | None = None
+        # The most certain z_C known (own or relayed): world frame at this sample, std, age in
+        # samples since its robot fitted it; and the same z_C in our body frame.
+        self._com: tuple[tuple[float, float], float, int] = (NAN2, NAN, 0)
+        self._com_body = NAN2
 
     def neighbor_states(self) -> dict[int, tuple[int, tuple[float, float]]]:
         """Each neighbour's degree and velocity, from its newest message (for the excitation)."""
@@ -171,15 +180,13 @@ class AgentEstimator:
         total_torque = n * mean[2]
         kinematics = self._kinematics_settled(stamp, omega, z_i, live)
         self._track_departed(stamp, omega, z_i)
-        z_c = self._step_dynamics(stamp, omega, z_i, measurement.velocity, total_force, total_torque)
-        inertia, inertia_std, mass, mass_std, converged = self._agreed(mean)
-        if math.isnan(inertia):
-            z_c = NAN2
+        z_c = self._step_dynamics(stamp, omega, z_i, measurement.velocity, total_force, total_torque, live)
+        z_c_std = self._com[1]
+        inertia, inertia_std, mass, mass_std, converged = self._agreed(mean, z_c_std)
         converged = self._held(stamp, converged, inertia, mass)
         self._converged_age = self._converged_age + 1 if converged & _DYNAMICS == _DYNAMICS else 0
         self.converged_age = min([self._converged_age, *(m.converged_age + 1 for _, m in live)])
         own = self._own
-        z_c_std = own.com_std if not math.isnan(z_c[0]) else NAN
         v_c = self._com_velocity(omega, z_i, z_c, measurement.velocity)
 
         ready = STAGE_MEAN_FORCE
@@ -208,7 +215,7 @@ class AgentEstimator:
             stages_ready=ready, rejected_samples=self.rejected_samples,
             rejected_messages=self.rejected_messages,
             mass_std=mass_std, inertia_std=inertia_std, z_c_std=z_c_std,
-            converged=converged, identified=own.identified,
+            converged=converged, identified=own.identified | self._identified(inertia, mass),
             friction=own.friction, rotational_friction=own.rotational_friction,
             z_norm2_sum=n * mean[-1] if self._centroid_since is not None else NAN,
             team_converged_age=self.converged_age, departed=dict(self.departed) if self.departed else None)
@@ -354,8 +361,9 @@ class AgentEstimator:
         self._frame = (fx / norm, fy / norm)
         return self._frame
 
-    def _step_dynamics(self, stamp: int, omega: float, z_i, velocity, total_force, total_torque):
-        """Stages 9 and 11, this robot's own fits; returns its z_C, NaN until it can vouch for it."""
+    def _step_dynamics(self, stamp: int, omega: float, z_i, velocity, total_force, total_torque, live):
+        """Stages 9 and 11, this robot's own fits; returns the z_C it publishes (its own or a
+        neighbour's more certain one), NaN while no robot can vouch for one."""
         p = self.params
         self._wrench_history.append((total_force, total_torque))
         if self.rotation is None:
@@ -373,10 +381,16 @@ class AgentEstimator:
         if rot.fit is not own.rotation_fit:
             own.refresh_rotation(rot, p)
             self._share(own)
-        if not own.rotation_ok:
+        own_z = rotate(rot.com_offset(frame), omega * p.sample_time) if own.rotation_ok else None
+        z_c = self._best_com(stamp, omega, own_z, own.com_std, live)
+        if z_c is None:
             self.mass.gap()           # v_C is not known: the mass windows must not span this
+            if own.mass_ok:
+                own.drop_mass()
+                self._share(own)
             return NAN2
-        z_c = rotate(rot.com_offset(frame), omega * p.sample_time)
+        bx, by = rotate(z_c, -omega * p.sample_time)
+        self._com_body = (frame[0] * bx + frame[1] * by, frame[0] * by - frame[1] * bx)
         # Stage 11 on v_C of this sample (stage 10) and the net force held since the last one.
         self.mass.step(self._com_velocity(omega, z_i, z_c, velocity), self._wrench_history[-2][0])
         if self.mass.fit is not own.mass_fit:
@@ -384,36 +398,68 @@ class AgentEstimator:
             self._share(own)
         return z_c
 
+    def _best_com(self, stamp: int, omega: float, own_z, own_std: float, live):
+        """The z_C with the smallest std among our own and those our neighbours still heard
+        from relay (turned by omega to this sample; at most neighbor_timeout old since its robot
+        fitted it, so that a dead robot's value dies out), ours on a tie; None if none."""
+        best = (own_std, 0, own_z) if own_z is not None else None
+        for _, msg in live:
+            std = msg.com_std
+            if not std <= (best[0] if best is not None else math.inf):      # NaN: none
+                continue
+            lag = stamp - msg.stamp_ns
+            age = msg.com_age + round(lag / self.ts_ns)
+            if age * self.ts_ns > self.timeout_ns or (best is not None and std == best[0] and age >= best[1]):
+                continue
+            best = (std, age, rotate(msg.com, omega * lag * 1e-9))
+        if best is None:
+            self._com, self._com_body = (NAN2, NAN, 0), NAN2
+            return None
+        self._com = (best[2], best[0], best[1])
+        return best[2]
+
     def _share(self, own: "_OwnFits") -> None:
-        """What enters the agreement average: only what this robot vouches for (weight 0 else)."""
-        self._raw = (([1.0, own.inertia, own.inertia_std] if own.rotation_ok else [0.0] * 3)
-                     + ([1.0, own.mass, own.mass_std] if own.mass_ok else [0.0] * 3))
+        """What enters the agreement average: only what this robot vouches for (weight 0
+        else), weighted by its precision."""
+        p = self.params
+        self._raw = [0.0] * 6
+        if own.rotation_ok:
+            w = _precision(own.inertia_std / own.inertia, p)
+            self._raw[0:3] = (w, w * own.inertia, w * own.inertia_std)
+        if own.mass_ok:
+            w = _precision(own.mass_std / own.mass, p)
+            self._raw[3:6] = (w, w * own.mass, w * own.mass_std)
 
     @staticmethod
     def _com_velocity(omega: float, z_i, z_c, velocity):
         """Stage 10: v_C = v_i - omega Q (z_i + z_C)."""
         return velocity_at(velocity, omega, (z_i[0] + z_c[0], z_i[1] + z_c[1]))
 
-    def _agreed(self, mean):
-        """(J, its std, m, its std, converged bits) to report: the network's average where
-        asked (agreement) and where this robot vouches for its own value, else its own.
-        Converged means converged by the robot's own uncertainty and by the team's."""
+    def _agreed(self, mean, com_std: float):
+        """(J, its std, m, its std, converged bits) to report: where asked (agreement), the
+        precision-weighted average of the values the robots vouch for, once at least one does
+        (a robot that cannot vouch for its own takes the team's); else its own. Converged
+        bits are those of the reported values' uncertainty."""
         own = self._own
         inertia, inertia_std, mass, mass_std = own.inertia, own.inertia_std, own.mass, own.mass_std
-        converged = own.converged
-        if self.params.agreement and (own.rotation_ok or own.mass_ok):
-            half = 0.5 / self.params.num_agents
+        if self.params.agreement:
+            floor = 0.5 / self.params.num_agents      # half a robot of the smallest weight, 1
             aw, aj, ajs, amw, am, ams = mean[3:3 + len(_AGREED)]
-            if own.rotation_ok and aw > half:
+            if aw > floor:
                 inertia, inertia_std = aj / aw, ajs / aw
-            if own.mass_ok and amw > half:
+            if amw > floor:
                 mass, mass_std = am / amw, ams / amw
-            if inertia <= 0.0:         # a transient of the average: not physical, not published
+            if not inertia > 0.0:      # a transient of the average: not physical, not published
                 inertia = inertia_std = NAN
-            if mass <= 0.0:
+            if not mass > 0.0:
                 mass = mass_std = NAN
-            converged &= _converged_bits(self.params, inertia, inertia_std, own.com_std, mass, mass_std)
-        return inertia, inertia_std, mass, mass_std, converged
+        return inertia, inertia_std, mass, mass_std, _converged_bits(self.params, inertia, inertia_std, com_std,
+                                                                     mass, mass_std)
+
+    @staticmethod
+    def _identified(inertia: float, mass: float) -> int:
+        """The team's fits identify what this robot publishes, even where its own do not."""
+        return (0 if math.isnan(inertia) else IDENTIFIED_ROTATION) | (0 if math.isnan(mass) else IDENTIFIED_TRANSLATION)
 
     def _held(self, stamp: int, bits: int, inertia: float, mass: float) -> int:
         """Keep a bit only while its quantity has stayed within its bound of one value for
@@ -424,7 +470,7 @@ class AgentEstimator:
         hold = p.converged_hold * 1e9
         checks = ((CONVERGED_INERTIA, "inertia", (inertia,), p.converged_relative_std * inertia),
                   (CONVERGED_MASS, "mass", (mass,), p.converged_relative_std * mass),
-                  (CONVERGED_Z_C, "z_c", self._own.body_com, p.converged_com_std))
+                  (CONVERGED_Z_C, "z_c", self._com_body, p.converged_com_std))
         for bit, name, value, bound in checks:
             anchor = self._anchors.get(name)
             if not bits & bit:
@@ -446,7 +492,15 @@ class AgentEstimator:
             velocity=tuple(velocity), centroid=self.centroid.value, omega=self.omega,
             edge_ids=self.neighbors, edge_z=tuple(edge_z), flow=tuple(self.consensus.flow),
             team_age=self.team_age, converged_age=self.converged_age,
-            departed_ids=tuple(self.departed), departed_z=tuple(v for z in self.departed.values() for v in z))
+            departed_ids=tuple(self.departed), departed_z=tuple(v for z in self.departed.values() for v in z),
+            com=self._com[0], com_std=self._com[1], com_age=self._com[2])
+
+
+def _precision(relative_std: float, p: EstimatorParams) -> float:
+    """Weight of a value in the agreement average: 1 at the publishing bound, at most _MAX_WEIGHT."""
+    if not relative_std > 0.0:
+        return _MAX_WEIGHT
+    return min(_MAX_WEIGHT, (p.publish_relative_std / relative_std) ** 2)
 
 
 def _converged_bits(p: EstimatorParams, inertia, inertia_std, com_std, mass, mass_std) -> int:
@@ -484,15 +538,20 @@ class _OwnFits:
         else:
             self.inertia = self.inertia_std = self.com_std = NAN
             self.body_com = NAN2
-            self.mass_ok = False              # the mass rests on v_C, hence on z_C
-            self.mass = self.mass_std = NAN
         self._bits(p)
+
+    def drop_mass(self) -> None:
+        """No z_C is known any more, hence no v_C: the mass rests on it."""
+        self.mass_ok = False
+        self.mass = self.mass_std = NAN
+        self.identified &= ~IDENTIFIED_TRANSLATION
+        self.converged &= ~CONVERGED_MASS
 
     def refresh_mass(self, est: MassFit, p: EstimatorParams) -> None:
         fit = self.mass_fit = est.fit
         self.friction = est.friction
         mass, mass_std = est.mass, est.mass_std
-        self.mass_ok = (self.rotation_ok and fit is not None and fit.excitation >= p.min_excitation
+        self.mass_ok = (fit is not None and fit.excitation >= p.min_excitation
                         and mass > 0.0 and mass_std <= p.publish_relative_std * mass)
         self.mass, self.mass_std = (mass, mass_std) if self.mass_ok else (NAN, NAN)
         self._bits(p)

@@ -52,6 +52,13 @@ class ExchangeMessage:
     # it; the control law leaves them out of the team (control.py).
     departed_ids: tuple[int, ...] = ()
     departed_z: tuple[float, ...] = ()
+    # The most certain z_C this robot knows (its own, or one relayed from a neighbour): world
+    # frame at this message's stamp, its standard deviation (NaN: none), and how many samples
+    # ago the robot that fitted it did so. On slow graphs the robots far from the middle see
+    # the net wrench late and fit poorly; they take the best-placed robot's z_C instead.
+    com: tuple[float, float] = (NAN, NAN)
+    com_std: float = NAN
+    com_age: int = 0
 
     def edge(self, neighbor: int) -> tuple[float, float] | None:
         try:
@@ -76,14 +83,17 @@ class ExchangeMessage:
             return "degree below 1"
         if len(self.departed_z) != 2 * len(self.departed_ids) or not math.isfinite(sum(self.departed_z)):
             return "departed_z does not match departed_ids"
-        if self.team_age < 0 or self.converged_age < 0:
-            return "negative team_age or converged_age"
+        if self.team_age < 0 or self.converged_age < 0 or self.com_age < 0:
+            return "negative team_age, converged_age or com_age"
+        if any(math.isinf(v) for v in (*self.com, self.com_std)) or self.com_std < 0.0:
+            return "infinite com or negative com_std"
         return None
 
     def repeated(self, sample: int) -> "ExchangeMessage":
         return ExchangeMessage(self.agent_id, sample, self.stamp_ns, self.degree, self.velocity,
                                self.centroid, self.omega, self.edge_ids, self.edge_z, self.flow, self.team_age,
-                               self.converged_age, self.departed_ids, self.departed_z)
+                               self.converged_age, self.departed_ids, self.departed_z, self.com, self.com_std,
+                               self.com_age)
 
 
 # Bits of Estimate.stages_ready: bit s-1 for stage s.

@@ -64,6 +64,9 @@ def exchange_to_ros(m: ExchangeMessage) -> Exchange:
     msg.converged_age = m.converged_age
     msg.departed_ids = list(m.departed_ids)
     msg.departed_z = list(m.departed_z)
+    msg.com = list(m.com)
+    msg.com_std = m.com_std
+    msg.com_age = m.com_age
     return msg
 
 
@@ -75,7 +78,8 @@ def exchange_from_ros(msg: Exchange) -> ExchangeMessage:
                            edge_z=tuple(float(v) for v in msg.edge_z), flow=tuple(float(v) for v in msg.flow),
                            team_age=int(msg.team_age), converged_age=int(msg.converged_age),
                            departed_ids=tuple(int(i) for i in msg.departed_ids),
-                           departed_z=tuple(float(v) for v in msg.departed_z))
+                           departed_z=tuple(float(v) for v in msg.departed_z),
+                           com=(float(msg.com[0]), float(msg.com[1])), com_std=msg.com_std, com_age=int(msg.com_age))
 
 
 def estimate_to_ros(e: Estimate) -> LoadEstimate:
