@@ -105,3 +105,35 @@ def test_live_semantics_with_late_and_lost_messages(max_delay, loss, bound):
         assert m["z_c"]["final_error"] < 0.02, (a, m["z_c"])
         assert m["omega"]["rms_error_last_third"] < 0.05, (a, m["omega"])
         assert results[-1][a].rejected_messages == 0
+
+
+def test_a_robot_that_restarts_rejoins_without_restarting_the_team():
+    """Robot 2 is killed and started again at 45 s, losing all it had: its running sums start
+    from zero and its edges and centroid settle anew. The others hold their estimates while it
+    does (their fits pause on the min-flooded team_age, the team's values of before stand),
+    the restarted robot takes z_C from a neighbour at once and m and J from the team once it
+    has settled, and nothing off by more than the lab targets is published meanwhile."""
+    traj = simulated("rospo_noisy")
+    sc = traj.scenario
+    graph = Graph.build(range(1, 5), sc.edges)
+    net = NetworkRunner(graph, EstimatorParams(num_agents=4, sample_time=1 / sc.rate_hz))
+    restart_at = int(45 * sc.rate_hz)
+    published = {a: [] for a in graph.agents}
+    for k, sample in enumerate(agent_samples(traj)):
+        if k == restart_at:
+            net.restart(2)
+        for a, e in net.step(sample).items():
+            if k >= restart_at:
+                published[a].append((e.mass / sc.mass - 1, e.inertia / sc.inertia - 1,
+                                     float(np.hypot(*np.subtract(e.z_c, traj.z_c[k]))), e.converged))
+    for a, rows in published.items():
+        rows = np.array(rows)
+        err = np.abs(rows[:, :3])
+        shown = np.isfinite(err)
+        assert np.all(err[shown[:, 0], 0] < 0.05) and np.all(err[shown[:, 1], 1] < 0.05), a
+        assert np.all(err[shown[:, 2], 2] < 0.02), a
+        if a != 2:
+            assert shown.all(), (a, "went NaN while robot 2 restarted")
+        else:
+            assert shown[-1].all() and err[-1, 0] < 0.01 and err[-1, 1] < 0.01 and err[-1, 2] < 0.005
+            assert shown[: int(5 * sc.rate_hz)].sum() < 5 * sc.rate_hz     # it starts from nothing

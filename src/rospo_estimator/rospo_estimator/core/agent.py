@@ -101,10 +101,14 @@ class AgentEstimator:
         self._centroid_since: int | None = None
         self._centroid_anchor: tuple[int, tuple[float, float]] | None = None
         self._centroid_body: tuple[float, float] | None = None
-        # The most certain z_C known (own or relayed): world frame at this sample, std, age in
-        # samples since its robot fitted it; and the same z_C in our body frame.
+        # The most certain z_C known (own or relayed), held in our body frame, where a rigid
+        # load's is constant: (body value, std, age in samples since its robot fitted it); what
+        # we send of it (world frame at this sample, std, age); and the std we publish.
+        self._com_held: tuple[tuple[float, float], float, int] | None = None
         self._com: tuple[tuple[float, float], float, int] = (NAN2, NAN, 0)
         self._com_body = NAN2
+        self._com_std = NAN
+        self._last_agreed: tuple[float, float, float, float] | None = None
 
     def neighbor_states(self) -> dict[int, tuple[int, tuple[float, float]]]:
         """Each neighbour's degree and velocity, from its newest message (for the excitation)."""
@@ -181,7 +185,7 @@ class AgentEstimator:
         kinematics = self._kinematics_settled(stamp, omega, z_i, live)
         self._track_departed(stamp, omega, z_i)
         z_c = self._step_dynamics(stamp, omega, z_i, measurement.velocity, total_force, total_torque, live)
-        z_c_std = self._com[1]
+        z_c_std = self._com_std
         inertia, inertia_std, mass, mass_std, converged = self._agreed(mean, z_c_std)
         converged = self._held(stamp, converged, inertia, mass)
         self._converged_age = self._converged_age + 1 if converged & _DYNAMICS == _DYNAMICS else 0
@@ -363,60 +367,82 @@ class AgentEstimator:
 
     def _step_dynamics(self, stamp: int, omega: float, z_i, velocity, total_force, total_torque, live):
         """Stages 9 and 11, this robot's own fits; returns the z_C it publishes (its own or a
-        neighbour's more certain one), NaN while no robot can vouch for one."""
+        neighbour's more certain one), NaN while no robot can vouch for one.
+
+        The fits take rows only while every robot's z_i has been settled for fit_delay (the
+        min-flooded team_age): a robot that restarts, or joins, sends team_age 0 until its
+        kinematics have settled again, and until then the torque term and the totals are
+        wrong; the fits pause (their windows restart) and keep publishing their last solution."""
         p = self.params
         self._wrench_history.append((total_force, total_torque))
-        if self.rotation is None:
-            if self.team_age < p.samples(p.fit_delay):
-                return NAN2
+        paused = self.team_age < p.samples(p.fit_delay)
+        if self.rotation is None and not paused:
             self.rotation = RotationFit(*self._fit_args)
         # The rate and the frame describe sample k-1 (stage 6 pairs with neighbours' k-1) and
         # forces act from one sample to the next, so the fit gets the wrench of fit_input_delay
         # samples back; z_C is turned forward by omega*Ts to sample k.
         frame = self._frame
-        held_force, held_torque = self._wrench_history[0]
         rot = self.rotation
-        rot.step(omega, frame, held_force, held_torque)
         own = self._own
-        if rot.fit is not own.rotation_fit:
-            own.refresh_rotation(rot, p)
-            self._share(own)
-        own_z = rotate(rot.com_offset(frame), omega * p.sample_time) if own.rotation_ok else None
-        z_c = self._best_com(stamp, omega, own_z, own.com_std, live)
+        if rot is not None:
+            if paused:
+                rot.gap()
+            else:
+                held_force, held_torque = self._wrench_history[0]
+                rot.step(omega, frame, held_force, held_torque)
+                if rot.fit is not own.rotation_fit:
+                    own.refresh_rotation(rot, p)
+                    self._share(own)
+        z_c = self._best_com(stamp, omega, frame, own.body_com if own.rotation_ok else None, own.com_std, live)
         if z_c is None:
             self.mass.gap()           # v_C is not known: the mass windows must not span this
             if own.mass_ok:
                 own.drop_mass()
                 self._share(own)
             return NAN2
-        bx, by = rotate(z_c, -omega * p.sample_time)
-        self._com_body = (frame[0] * bx + frame[1] * by, frame[0] * by - frame[1] * bx)
         # Stage 11 on v_C of this sample (stage 10) and the net force held since the last one.
+        if paused:
+            self.mass.gap()
+            return z_c
         self.mass.step(self._com_velocity(omega, z_i, z_c, velocity), self._wrench_history[-2][0])
         if self.mass.fit is not own.mass_fit:
             own.refresh_mass(self.mass, p)
             self._share(own)
         return z_c
 
-    def _best_com(self, stamp: int, omega: float, own_z, own_std: float, live):
-        """The z_C with the smallest std among our own and those our neighbours still heard
-        from relay (turned by omega to this sample; at most neighbor_timeout old since its robot
-        fitted it, so that a dead robot's value dies out), ours on a tie; None if none."""
-        best = (own_std, 0, own_z) if own_z is not None else None
-        for _, msg in live:
-            std = msg.com_std
-            if not std <= (best[0] if best is not None else math.inf):      # NaN: none
-                continue
-            lag = stamp - msg.stamp_ns
-            age = msg.com_age + round(lag / self.ts_ns)
-            if age * self.ts_ns > self.timeout_ns or (best is not None and std == best[0] and age >= best[1]):
-                continue
-            best = (std, age, rotate(msg.com, omega * lag * 1e-9))
+    def _best_com(self, stamp: int, omega: float, frame, own_body, own_std: float, live):
+        """The most certain z_C among the one we hold, our own fit's, and those our neighbours
+        still heard from send; in the body frame (`frame`, of the previous sample), where it
+        stays valid while its robot is silent or restarting. Certainty is the std counted
+        larger with age, doubled after com_hold_time, so that a fresh value of the same
+        quality wins and an old one fades; ours on a tie. Returns z_C in the world at this
+        sample (turned by omega*Ts), None if none is known."""
+        ts = self.params.sample_time
+        per_sample = ts / self.params.com_hold_time
+        best = self._com_held
+        if best is not None:
+            best = (best[0], best[1], best[2] + 1)
+        if own_body is not None and (best is None or own_std <= best[1] * (1.0 + best[2] * per_sample)):
+            best = (own_body, own_std, 0)
+        if self._frame_set and not math.isnan(self.omega):     # a relay is turned by our rate
+            for _, msg in live:
+                std = msg.com_std
+                if not std >= 0.0:                              # NaN: it knows none
+                    continue
+                lag = stamp - msg.stamp_ns
+                age = msg.com_age + round(lag / self.ts_ns)
+                if best is not None and not std * (1.0 + age * per_sample) < best[1] * (1.0 + best[2] * per_sample):
+                    continue
+                wx, wy = rotate(msg.com, omega * (lag * 1e-9 - ts))     # world, at the frame's time
+                best = ((frame[0] * wx + frame[1] * wy, frame[0] * wy - frame[1] * wx), std, age)
+        self._com_held = best
         if best is None:
-            self._com, self._com_body = (NAN2, NAN, 0), NAN2
+            self._com, self._com_body, self._com_std = (NAN2, NAN, 0), NAN2, NAN
             return None
-        self._com = (best[2], best[0], best[1])
-        return best[2]
+        (cx, cy), std, age = best
+        z_c = rotate((frame[0] * cx - frame[1] * cy, frame[1] * cx + frame[0] * cy), omega * ts)
+        self._com, self._com_body, self._com_std = (z_c, std, age), (cx, cy), std * (1.0 + age * per_sample)
+        return z_c
 
     def _share(self, own: "_OwnFits") -> None:
         """What enters the agreement average: only what this robot vouches for (weight 0
@@ -442,7 +468,13 @@ class AgentEstimator:
         bits are those of the reported values' uncertainty."""
         own = self._own
         inertia, inertia_std, mass, mass_std = own.inertia, own.inertia_std, own.mass, own.mass_std
-        if self.params.agreement:
+        if self.params.agreement and self.team_age < self.params.samples(self.params.fit_delay):
+            # The team is not settled (a robot restarts or joins): the consensus passes through
+            # a transient (its running sums start again from zero), and the fits pause. The
+            # team's values of before hold, like the fits' own.
+            if self._last_agreed is not None:
+                inertia, inertia_std, mass, mass_std = self._last_agreed
+        elif self.params.agreement:
             floor = 0.5 / self.params.num_agents      # half a robot of the smallest weight, 1
             aw, aj, ajs, amw, am, ams = mean[3:3 + len(_AGREED)]
             if aw > floor:
@@ -453,6 +485,8 @@ class AgentEstimator:
                 inertia = inertia_std = NAN
             if not mass > 0.0:
                 mass = mass_std = NAN
+            if not (math.isnan(inertia) and math.isnan(mass)):
+                self._last_agreed = (inertia, inertia_std, mass, mass_std)
         return inertia, inertia_std, mass, mass_std, _converged_bits(self.params, inertia, inertia_std, com_std,
                                                                      mass, mass_std)
 

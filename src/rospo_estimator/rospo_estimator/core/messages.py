@@ -72,20 +72,25 @@ class ExchangeMessage:
 
     def problem(self) -> str | None:
         # NaN and inf survive a sum (one C loop instead of a check per value); a sum that
-        # overflows holds values no load has, and is refused as well.
+        # overflows holds values no load has, and is refused as well. It runs for every
+        # message received, so no generator: map() over a builtin.
         if not math.isfinite(sum(self.velocity) + sum(self.centroid) + sum(self.flow)):
             return "non-finite value"
         if len(self.edge_z) != 2 * len(self.edge_ids):
             return "edge_z does not match edge_ids"
-        if any(math.isinf(v) for v in self.edge_z) or math.isinf(self.omega):   # NaN means "not yet"
+        if any(map(math.isinf, self.edge_z)) or math.isinf(self.omega):   # NaN means "not yet"
             return "infinite value"
         if self.degree < 1:
             return "degree below 1"
-        if len(self.departed_z) != 2 * len(self.departed_ids) or not math.isfinite(sum(self.departed_z)):
+        if self.departed_ids and (len(self.departed_z) != 2 * len(self.departed_ids)
+                                  or not math.isfinite(sum(self.departed_z))):
+            return "departed_z does not match departed_ids"
+        if self.departed_z and not self.departed_ids:
             return "departed_z does not match departed_ids"
         if self.team_age < 0 or self.converged_age < 0 or self.com_age < 0:
             return "negative team_age, converged_age or com_age"
-        if any(math.isinf(v) for v in (*self.com, self.com_std)) or self.com_std < 0.0:
+        com_std = self.com_std
+        if math.isinf(self.com[0]) or math.isinf(self.com[1]) or math.isinf(com_std) or com_std < 0.0:
             return "infinite com or negative com_std"
         return None
 

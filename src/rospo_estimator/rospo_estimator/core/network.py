@@ -18,8 +18,15 @@ class NetworkRunner:
         if params.num_agents != len(graph.agents):
             raise GraphError(f"num_agents is {params.num_agents} but the graph has {len(graph.agents)} agents")
         self.graph = graph
+        self.params = params
         self.agents = {a: AgentEstimator(a, graph.neighbors(a), params) for a in graph.agents}
         self._outbox: dict[int, ExchangeMessage] = {}
+
+    def restart(self, agent_id: int) -> None:
+        """Robot agent_id starts again from nothing, as a process that was killed and started
+        again does: everything it had estimated, and its running sums, are lost."""
+        self.agents[agent_id] = AgentEstimator(agent_id, self.graph.neighbors(agent_id), self.params)
+        self._outbox.pop(agent_id, None)
 
     def step(self, measurements: dict[int, Measurement]) -> dict[int, Estimate | None]:
         """Every robot handles its sample k; messages become visible to neighbours at k+1."""

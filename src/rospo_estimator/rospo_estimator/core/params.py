@@ -69,6 +69,9 @@ class EstimatorParams:
     # Smallest eigenvalue of a fit's normalized information matrix below which the data do not
     # identify the load (its columns are nearly collinear: no excitation).
     min_excitation: float = 1e-3
+    # A z_C relayed from another robot (the most certain one is; see agent.py) is held in the
+    # body frame, its std counted larger with age: doubled after this long, s.
+    com_hold_time: float = 30.0
     # A neighbour whose newest data is older than this (s, by stamps) is left out until it speaks again.
     neighbor_timeout: float = 0.5
 
@@ -80,7 +83,7 @@ class EstimatorParams:
         for name in ("rotation_friction", "mass_friction"):
             if getattr(self, name) not in FRICTION_MODELS:
                 raise ValueError(f"{name} must be one of {FRICTION_MODELS}, got {getattr(self, name)!r}")
-        for name in ("rotation_window", "mass_window", "rotation_memory", "mass_memory", "fit_row_period",
+        for name in ("com_hold_time", "rotation_window", "mass_window", "rotation_memory", "mass_memory", "fit_row_period",
                      "fit_solve_period"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be positive, got {getattr(self, name)}")
