@@ -140,6 +140,43 @@ def test_a_killed_agent_does_not_stop_the_others_in_a_live_run(tmp_path):
     assert metrics["live"]["per_agent"]["1"]["fraction_processed"] > 0.9
 
 
+def test_a_restarted_agent_rejoins_a_live_run_and_nobody_else_restarts(tmp_path):
+    """Agent 2's process is killed 5 s into a live run and started again at once: a new
+    process, its sample count from 0, its neighbours take its new messages (none rejected),
+    it estimates its rate again. Agents 3 and 4 keep their rates throughout; agent 1, whose
+    one edge is to agent 2, loses its rate while 2 is down and finds it again. (Its centroid
+    settles again about 10 s after it is back when the machine keeps up; under CPU load, late
+    samples can keep it from settling within this run: test_network_accuracy checks it under
+    live timing in one process.)"""
+    exp = experiment("rospo_ideal", 30.0)
+    bag, platform, graph = files(exp)
+    run = rospo("play", bag, "--platform", platform, "--graph", graph, "--out", tmp_path / "run",
+                "--restart", "2@5", "--no-plots")
+    assert run.returncode == 0, run.stderr[-3000:]
+    estimates = read_estimates(tmp_path / "run" / "estimates")
+    t0 = min(e.stamp_ns for rows in estimates.values() for e in rows)
+    truth = np.load(exp / "truth.npz")
+    omega_true = dict(zip(truth["stamps_ns"].tolist(), truth["omega"]))
+
+    def after(a, seconds):
+        return [e for e in estimates[a] if (e.stamp_ns - t0) * 1e-9 > seconds]
+
+    def omega_rms(rows):
+        return np.sqrt(np.mean(np.square([e.omega - omega_true[e.stamp_ns] for e in rows])))
+
+    samples = [e.sample for e in estimates[2]]
+    restarts = [k for k in range(1, len(samples)) if samples[k] < samples[k - 1]]
+    assert len(restarts) == 1, "agent 2 is one new process after the restart"
+    assert (estimates[2][restarts[0]].stamp_ns - t0) * 1e-9 < 12.0
+    late = after(2, 20.0)
+    assert len(late) > 300 and omega_rms(late) < 0.02
+    for a in (1, 3, 4):
+        assert estimates[a][-1].rejected_messages == 0, a
+    for a in (3, 4):
+        assert omega_rms(after(a, 3.0)) < 0.02, a
+    assert omega_rms(after(1, 15.0)) < 0.02
+
+
 @pytest.mark.parametrize("scenario", ["rospo_ideal", "rospo_noisy"])
 def test_bridge_forces_equal_the_simulators_within_its_noise(scenario):
     exp = experiment(scenario, 10.0)

@@ -65,11 +65,16 @@ class Launched:
         full_env = dict(os.environ)
         full_env.update(env or {})
         full_env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+        self._env = full_env
+        self.specs = {spec.name: spec for spec in specs}
         self.procs: dict[str, subprocess.Popen] = {}
         for spec in specs:
-            log = open(self.log_dir / f"{spec.name}.log", "w")
+            self._start(spec, "w")
+
+    def _start(self, spec: NodeSpec, mode: str) -> None:
+        with open(self.log_dir / f"{spec.name}.log", mode) as log:
             self.procs[spec.name] = subprocess.Popen([str(executable_path(spec)), *spec.ros_args()], stdout=log,
-                                                     stderr=subprocess.STDOUT, env=full_env,
+                                                     stderr=subprocess.STDOUT, env=self._env,
                                                      start_new_session=True)
 
     def dead(self) -> dict[str, int]:
@@ -91,6 +96,12 @@ class Launched:
         if p.poll() is None:
             os.killpg(p.pid, signal.SIGKILL)
             p.wait()
+
+    def restart(self, name: str) -> None:
+        """Kill a node and start it again with the same command: it comes back with nothing
+        of what it had (its log goes on in the same file)."""
+        self.kill(name)
+        self._start(self.specs[name], "a")
 
     def stop(self, grace: float = 5.0) -> None:
         for p in self.procs.values():

@@ -137,3 +137,23 @@ def test_a_robot_that_restarts_rejoins_without_restarting_the_team():
         else:
             assert shown[-1].all() and err[-1, 0] < 0.01 and err[-1, 1] < 0.01 and err[-1, 2] < 0.005
             assert shown[: int(5 * sc.rate_hz)].sum() < 5 * sc.rate_hz     # it starts from nothing
+
+
+def test_a_restarted_robot_settles_again_under_live_timing():
+    """The same restart with live timing (messages up to 2 samples late, random order): the
+    restarted robot's centroid and rate come back, and so does every estimate, in target."""
+    from rospo_estimator.core.network import LiveNetwork
+    traj = simulated("rospo_noisy")
+    sc = traj.scenario
+    graph = Graph.build(range(1, 5), sc.edges)
+    net = LiveNetwork(graph, EstimatorParams(num_agents=4, sample_time=1 / sc.rate_hz), seed=3, max_delay=2)
+    for k, sample in enumerate(agent_samples(traj)):
+        if k == int(45 * sc.rate_hz):
+            net.restart(2)
+        estimates = net.step(sample)
+    e = estimates[2]
+    # 1-2 cm RMS is what every robot's z_i has with this noise and timing, restart or not
+    assert np.hypot(*np.subtract(e.z_i, traj.z_i[-1, 1])) < 0.025
+    assert abs(e.omega - traj.omega[-1]) < 0.02
+    assert abs(e.mass / sc.mass - 1) < 0.05 and abs(e.inertia / sc.inertia - 1) < 0.05
+    assert np.hypot(*np.subtract(e.z_c, traj.z_c[-1])) < 0.02

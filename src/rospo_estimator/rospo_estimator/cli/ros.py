@@ -48,7 +48,7 @@ def _running_bridges(agents, wait: float) -> list[str]:
 
 
 def play(bag, platform_path, graph_path, out, lockstep: bool, rate: float, args, progress=True,
-         kill=None, record_all=False, external=()) -> dict:
+         kill=None, record_all=False, external=(), restart=None) -> dict:
     """Bridge + one agent process per robot + this process as player and recorder. Agents in
     `external` are not started here: they run elsewhere (their robot, another host) and are
     waited for on the graph like the others."""
@@ -75,6 +75,9 @@ def play(bag, platform_path, graph_path, out, lockstep: bool, rate: float, args,
                        Path(args.params).resolve() if getattr(args, "params", None) else None)
     for spec in specs[1:]:
         spec.parameters.update(parse_overrides(getattr(args, "param", None)))
+    for option, fault in (("--kill", kill), ("--restart", restart)):
+        if fault and (fault[0] not in graph.agents or fault[0] in external):
+            _fail(f"{option} names agent {fault[0]}, which this run does not start")
     unknown = sorted(set(external) - set(graph.agents))
     if unknown:
         _fail(f"--external-agents names agent(s) {unknown} that are not in {graph_path}")
@@ -93,6 +96,7 @@ def play(bag, platform_path, graph_path, out, lockstep: bool, rate: float, args,
     out.mkdir(parents=True, exist_ok=True)
     launched = Launched(specs, out / "logs")
     node = None
+    timers = []
     try:
         grid = bags.turret_twist(platform.turrets[0])
         node = player_mod.Player(bag, graph.agents, grid, mode, rate, record_all=record_all)
@@ -104,16 +108,21 @@ def play(bag, platform_path, graph_path, out, lockstep: bool, rate: float, args,
             expected[f"/agent_{a}/exchange"] = graph.degree(a)
         try:
             node.wait_for_graph(expected, timeout=getattr(args, "startup_timeout", 60.0), dead=launched.dead)
-            if kill:
-                agent, at = kill
-                threading.Timer(at, launched.kill, args=(f"agent_{agent}",)).start()
+            for fault, action in ((kill, launched.kill), (restart, launched.restart)):
+                if fault:
+                    agent, at = fault
+                    timers.append(threading.Timer(at, action, args=(f"agent_{agent}",)))
+                    timers[-1].start()
             cpu0, t0 = launched.cpu_seconds(), time.monotonic()
-            stats = node.play(progress=progress, dead=None if kill else launched.dead)
+            stats = node.play(progress=progress, dead=None if kill or restart else launched.dead)
         except RuntimeError as exc:           # the graph did not come up, or a node died
             _fail(f"{exc} (node logs in {out / 'logs'})")
         cpu1, elapsed = launched.cpu_seconds(), time.monotonic() - t0
         estimates, recorded = node.estimates, node.recorded
     finally:
+        for timer in timers:
+            timer.cancel()
+            timer.join()
         if node is not None:
             node.close()
             node.destroy_node()
@@ -152,14 +161,17 @@ def _write_raw(path, recorded) -> None:
             writer.write(conns[topic], t, raw)
 
 
-def _parse_kill(text):
+def _parse_kill(text, option="--kill", lockstep=False):
     if not text:
         return None
     try:
         agent, at = text.split("@")
-        return int(agent), float(at)
+        agent, at = int(agent), float(at)
     except ValueError:
-        _fail(f"--kill takes AGENT@SECONDS, got {text!r}")
+        _fail(f"{option} takes AGENT@SECONDS, got {text!r}")
+    if lockstep:
+        _fail(f"{option} needs a live run: in lockstep the player waits for every agent")
+    return agent, at
 
 
 def cmd_play(args) -> None:
@@ -167,8 +179,10 @@ def cmd_play(args) -> None:
         external = [int(a) for a in args.external_agents.split(",")] if args.external_agents else []
     except ValueError:
         _fail(f"--external-agents takes agent ids like 3,4, got {args.external_agents!r}")
+    kill = _parse_kill(args.kill, "--kill", lockstep=args.lockstep)
+    restart = _parse_kill(args.restart, "--restart", lockstep=args.lockstep)
     play(args.bag, args.platform, args.graph, args.out, args.lockstep, args.rate, args,
-         kill=_parse_kill(args.kill), record_all=args.record_all, external=external)
+         kill=kill, record_all=args.record_all, external=external, restart=restart)
 
 
 def _repo_root() -> Path:
@@ -287,6 +301,8 @@ def add_commands(sub, common, params) -> None:
     p.add_argument("--rate", type=float, default=1.0, help="real time times this (without --lockstep)")
     p.add_argument("--record-all", action="store_true", help="also record every topic into all_topics/")
     p.add_argument("--kill", metavar="AGENT@SECONDS", help="kill one agent process during the run (failure test)")
+    p.add_argument("--restart", metavar="AGENT@SECONDS",
+                   help="kill one agent process during the run and start it again at once (failure test)")
     p.add_argument("--startup-timeout", type=float, default=60.0, help="how long to wait for the graph, s")
     p.add_argument("--external-agents", metavar="IDS",
                    help="agents not to start here (they run on their robots), e.g. 3,4")

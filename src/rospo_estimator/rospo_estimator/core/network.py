@@ -59,6 +59,7 @@ class LiveNetwork:
         import random
         self.rng = random.Random(seed)
         self.graph, self.max_delay, self.loss = graph, max_delay, loss
+        self.params = params
         self.agents = {a: AgentEstimator(a, graph.neighbors(a), params) for a in graph.agents}
         self._in_flight: list[tuple[int, int, int, ExchangeMessage]] = []   # (due, seq, to, message)
         self._seq = 0
@@ -84,6 +85,10 @@ class LiveNetwork:
                     self._in_flight.append((due, self._seq, j, message))
         self._k += 1
         return estimates
+
+    def restart(self, agent_id: int) -> None:
+        """As NetworkRunner.restart; what it had sent and is still in flight arrives."""
+        self.agents[agent_id] = AgentEstimator(agent_id, self.graph.neighbors(agent_id), self.params)
 
     def run(self, samples: Iterable[dict[int, Measurement]]) -> list[dict[int, Estimate | None]]:
         return [self.step(m) for m in samples]
