@@ -27,4 +27,5 @@
     converged_relative_std: 0.015
     converged_com_std: 0.006
     min_excitation: 0.001
+    com_hold_time: 30.0
     neighbor_timeout: 0.5
