@@ -114,14 +114,19 @@ def test_play_refuses_bad_inputs_with_one_line(case, tmp_path):
     assert not (tmp_path / "run" / "logs").exists(), "no node may start on bad input"
 
 
-def test_a_killed_agent_does_not_stop_the_others_in_a_live_run(tmp_path):
-    exp = experiment("rospo_ideal", 14.0)
+def live_run_with_fault(tmp_path, seconds: float, *fault):
+    """A live play of rospo_ideal with a fault option; (experiment dir, estimates, first stamp)."""
+    exp = experiment("rospo_ideal", seconds)
     bag, platform, graph = files(exp)
-    run = rospo("play", bag, "--platform", platform, "--graph", graph, "--out", tmp_path / "run",
-                "--kill", "2@5", "--no-plots")
+    run = rospo("play", bag, "--platform", platform, "--graph", graph, "--out", tmp_path / "run", *fault,
+                "--no-plots")
     assert run.returncode == 0, run.stderr[-3000:]
     estimates = read_estimates(tmp_path / "run" / "estimates")
-    t0 = min(e.stamp_ns for rows in estimates.values() for e in rows)
+    return exp, estimates, min(e.stamp_ns for rows in estimates.values() for e in rows)
+
+
+def test_a_killed_agent_does_not_stop_the_others_in_a_live_run(tmp_path):
+    exp, estimates, t0 = live_run_with_fault(tmp_path, 14.0, "--kill", "2@5")
     last = {a: (max(e.stamp_ns for e in rows) - t0) * 1e-9 for a, rows in estimates.items()}
     assert last[2] < 7.0, "agent 2 was killed at 5 s of playback"
     truth = np.load(exp / "truth.npz")
@@ -148,13 +153,7 @@ def test_a_restarted_agent_rejoins_a_live_run_and_nobody_else_restarts(tmp_path)
     settles again about 10 s after it is back when the machine keeps up; under CPU load, late
     samples can keep it from settling within this run: test_network_accuracy checks it under
     live timing in one process.)"""
-    exp = experiment("rospo_ideal", 30.0)
-    bag, platform, graph = files(exp)
-    run = rospo("play", bag, "--platform", platform, "--graph", graph, "--out", tmp_path / "run",
-                "--restart", "2@5", "--no-plots")
-    assert run.returncode == 0, run.stderr[-3000:]
-    estimates = read_estimates(tmp_path / "run" / "estimates")
-    t0 = min(e.stamp_ns for rows in estimates.values() for e in rows)
+    exp, estimates, t0 = live_run_with_fault(tmp_path, 30.0, "--restart", "2@5")
     truth = np.load(exp / "truth.npz")
     omega_true = dict(zip(truth["stamps_ns"].tolist(), truth["omega"]))
 
