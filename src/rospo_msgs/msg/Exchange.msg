@@ -18,3 +18,5 @@ float64[] departed_z          # their z (world frame, at this message's stamp), 
 float64[2] com                # the most certain z_C this robot knows, own or relayed: world frame, at this stamp, m
 float64 com_std               # its standard deviation, m (NaN: none known)
 uint32 com_age                # samples since the robot that fitted it did so
+uint32 com_source             # the robot that fitted it (0: none)
+int64 com_session             # the stamp that robot started at, ns (a restart makes a new source)

@@ -102,10 +102,12 @@ class AgentEstimator:
         self._centroid_anchor: tuple[int, tuple[float, float]] | None = None
         self._centroid_body: tuple[float, float] | None = None
         # The most certain z_C known (own or relayed), held in our body frame, where a rigid
-        # load's is constant: (body value, std, age in samples since its robot fitted it); what
-        # we send of it (world frame at this sample, std, age); and the std we publish.
-        self._com_held: tuple[tuple[float, float], float, int] | None = None
-        self._com: tuple[tuple[float, float], float, int] = (NAN2, NAN, 0)
+        # load's is constant: (body value, std, age in samples since its robot fitted it, that
+        # robot); what we send of it (world frame at this sample, std, age, robot); and the
+        # std we publish.
+        self._com_held: tuple[tuple[float, float], float, int, tuple[int, int]] | None = None
+        self._com: tuple[tuple[float, float], float, int, tuple[int, int]] = (NAN2, NAN, 0, (0, 0))
+        self._session = 0                    # the stamp of our first sample: who we are since
         self._com_body = NAN2
         self._com_std = NAN
         self._last_agreed: tuple[float, float, float, float] | None = None
@@ -169,6 +171,8 @@ class AgentEstimator:
                 return self._message(k, 0, (0.0, 0.0)), None
             return self._sent.repeated(k), None
         stamp = measurement.stamp_ns
+        if self._last_stamp is None:
+            self._session = stamp
         self._last_stamp = stamp
         self._history.append((stamp, measurement.velocity))
 
@@ -393,7 +397,7 @@ class AgentEstimator:
                 if rot.fit is not own.rotation_fit:
                     own.refresh_rotation(rot, p)
                     self._share(own)
-        z_c = self._best_com(stamp, omega, frame, own.body_com if own.rotation_ok else None, own.com_std, live)
+        z_c = self._best_com(stamp, omega, frame, own.body_com if own.rotation_ok else None, own.com_std, live, paused)
         if z_c is None:
             self.mass.gap()           # v_C is not known: the mass windows must not span this
             if own.mass_ok:
@@ -410,20 +414,34 @@ class AgentEstimator:
             self._share(own)
         return z_c
 
-    def _best_com(self, stamp: int, omega: float, frame, own_body, own_std: float, live):
-        """The most certain z_C among the one we hold, our own fit's, and those our neighbours
-        still heard from send; in the body frame (`frame`, of the previous sample), where it
-        stays valid while its robot is silent or restarting. Certainty is the std counted
-        larger with age, doubled after com_hold_time, so that a fresh value of the same
-        quality wins and an old one fades; ours on a tie. Returns z_C in the world at this
-        sample (turned by omega*Ts), None if none is known."""
+    def _best_com(self, stamp: int, omega: float, frame, own_body, own_std: float, live, paused: bool):
+        """The z_C to publish among the one we hold, our own fit's, and those our neighbours
+        still heard from send; kept in the body frame (`frame`, of the previous sample), where
+        it stays valid while its robot is silent or restarting. A newer value from the robot
+        that fitted the one we hold, since the same start, replaces it (its fit has seen more
+        data, even if it is less sure now: an early fit can be sure and wrong); between robots, the smaller std wins, counted larger with age (doubled
+        after com_hold_time) so that an old value fades; ours on a tie. A value is held past
+        neighbor_timeout since its robot fitted it only while the team is paused (a robot
+        restarts): otherwise a robot whose fit stopped vouching for a value it was sure of
+        (an early fit can be sure and wrong) would leave it standing. Returns z_C in the
+        world at this sample (turned by omega*Ts), None if none is known."""
         ts = self.params.sample_time
         per_sample = ts / self.params.com_hold_time
-        best = self._com_held
+        max_age = math.inf if paused else self.timeout_ns / self.ts_ns
+        best = self._com_held                          # (body, std, age, (robot, session))
+
+        def better(std: float, age: int, source) -> bool:
+            if best is None:
+                return True
+            if source == best[3]:
+                return age < best[2]
+            return std * (1.0 + age * per_sample) < best[1] * (1.0 + best[2] * per_sample)
+
         if best is not None:
-            best = (best[0], best[1], best[2] + 1)
-        if own_body is not None and (best is None or own_std <= best[1] * (1.0 + best[2] * per_sample)):
-            best = (own_body, own_std, 0)
+            best = (best[0], best[1], best[2] + 1, best[3]) if best[2] + 1 <= max_age else None
+        me = (self.agent_id, self._session)
+        if own_body is not None and (better(own_std, 0, me) or own_std <= best[1] * (1.0 + best[2] * per_sample)):
+            best = (own_body, own_std, 0, me)
         if self._frame_set and not math.isnan(self.omega):     # a relay is turned by our rate
             for _, msg in live:
                 std = msg.com_std
@@ -431,17 +449,18 @@ class AgentEstimator:
                     continue
                 lag = stamp - msg.stamp_ns
                 age = msg.com_age + round(lag / self.ts_ns)
-                if best is not None and not std * (1.0 + age * per_sample) < best[1] * (1.0 + best[2] * per_sample):
+                source = (msg.com_source, msg.com_session)
+                if age > max_age or not better(std, age, source):
                     continue
                 wx, wy = rotate(msg.com, omega * (lag * 1e-9 - ts))     # world, at the frame's time
-                best = ((frame[0] * wx + frame[1] * wy, frame[0] * wy - frame[1] * wx), std, age)
+                best = ((frame[0] * wx + frame[1] * wy, frame[0] * wy - frame[1] * wx), std, age, source)
         self._com_held = best
         if best is None:
-            self._com, self._com_body, self._com_std = (NAN2, NAN, 0), NAN2, NAN
+            self._com, self._com_body, self._com_std = (NAN2, NAN, 0, (0, 0)), NAN2, NAN
             return None
-        (cx, cy), std, age = best
+        (cx, cy), std, age, source = best
         z_c = rotate((frame[0] * cx - frame[1] * cy, frame[1] * cx + frame[0] * cy), omega * ts)
-        self._com, self._com_body, self._com_std = (z_c, std, age), (cx, cy), std * (1.0 + age * per_sample)
+        self._com, self._com_body, self._com_std = (z_c, std, age, source), (cx, cy), std * (1.0 + age * per_sample)
         return z_c
 
     def _share(self, own: "_OwnFits") -> None:
@@ -527,7 +546,8 @@ class AgentEstimator:
             edge_ids=self.neighbors, edge_z=tuple(edge_z), flow=tuple(self.consensus.flow),
             team_age=self.team_age, converged_age=self.converged_age,
             departed_ids=tuple(self.departed), departed_z=tuple(v for z in self.departed.values() for v in z),
-            com=self._com[0], com_std=self._com[1], com_age=self._com[2])
+            com=self._com[0], com_std=self._com[1], com_age=self._com[2], com_source=self._com[3][0],
+            com_session=self._com[3][1])
 
 
 def _precision(relative_std: float, p: EstimatorParams) -> float:

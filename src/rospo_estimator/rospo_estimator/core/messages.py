@@ -59,6 +59,8 @@ class ExchangeMessage:
     com: tuple[float, float] = (NAN, NAN)
     com_std: float = NAN
     com_age: int = 0
+    com_source: int = 0                # the robot that fitted it (0: none) ...
+    com_session: int = 0               # ... and the stamp that robot started at (a restart is a new source)
 
     def edge(self, neighbor: int) -> tuple[float, float] | None:
         try:
@@ -87,7 +89,7 @@ class ExchangeMessage:
             return "departed_z does not match departed_ids"
         if self.departed_z and not self.departed_ids:
             return "departed_z does not match departed_ids"
-        if self.team_age < 0 or self.converged_age < 0 or self.com_age < 0:
+        if self.team_age < 0 or self.converged_age < 0 or self.com_age < 0 or self.com_session < 0:
             return "negative team_age, converged_age or com_age"
         com_std = self.com_std
         if math.isinf(self.com[0]) or math.isinf(self.com[1]) or math.isinf(com_std) or com_std < 0.0:
@@ -98,7 +100,7 @@ class ExchangeMessage:
         return ExchangeMessage(self.agent_id, sample, self.stamp_ns, self.degree, self.velocity,
                                self.centroid, self.omega, self.edge_ids, self.edge_z, self.flow, self.team_age,
                                self.converged_age, self.departed_ids, self.departed_z, self.com, self.com_std,
-                               self.com_age)
+                               self.com_age, self.com_source, self.com_session)
 
 
 # Bits of Estimate.stages_ready: bit s-1 for stage s.

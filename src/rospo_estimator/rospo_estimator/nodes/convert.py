@@ -67,6 +67,8 @@ def exchange_to_ros(m: ExchangeMessage) -> Exchange:
     msg.com = list(m.com)
     msg.com_std = m.com_std
     msg.com_age = m.com_age
+    msg.com_source = m.com_source
+    msg.com_session = m.com_session
     return msg
 
 
@@ -79,7 +81,8 @@ def exchange_from_ros(msg: Exchange) -> ExchangeMessage:
                            team_age=int(msg.team_age), converged_age=int(msg.converged_age),
                            departed_ids=tuple(int(i) for i in msg.departed_ids),
                            departed_z=tuple(float(v) for v in msg.departed_z),
-                           com=(float(msg.com[0]), float(msg.com[1])), com_std=msg.com_std, com_age=int(msg.com_age))
+                           com=(float(msg.com[0]), float(msg.com[1])), com_std=msg.com_std, com_age=int(msg.com_age),
+                           com_source=int(msg.com_source), com_session=int(msg.com_session))
 
 
 def estimate_to_ros(e: Estimate) -> LoadEstimate:
