@@ -496,14 +496,13 @@ class AgentEstimator:
         elif self.params.agreement:
             floor = 0.5 / self.params.num_agents      # half a robot of the smallest weight, 1
             aw, aj, ajs, amw, am, ams = mean[3:3 + len(_AGREED)]
-            if aw > floor:
+            bound = self.params.publish_relative_std
+            # A transient of the average (a robot's weight changing at once) can give a value
+            # that is not physical, or one less sure than the publishing bound: then our own.
+            if aw > floor and aj > 0.0 and ajs <= bound * aj:
                 inertia, inertia_std = aj / aw, ajs / aw
-            if amw > floor:
+            if amw > floor and am > 0.0 and ams <= bound * am:
                 mass, mass_std = am / amw, ams / amw
-            if not inertia > 0.0:      # a transient of the average: not physical, not published
-                inertia = inertia_std = NAN
-            if not mass > 0.0:
-                mass = mass_std = NAN
             if not (math.isnan(inertia) and math.isnan(mass)):
                 self._last_agreed = (inertia, inertia_std, mass, mass_std)
         return inertia, inertia_std, mass, mass_std, _converged_bits(self.params, inertia, inertia_std, com_std,
