@@ -31,13 +31,17 @@ class AverageConsensus:
         dim = self.dimension
         own = self.flow
         pairs = [(f[0], f[1], f[2] if len(f) > 2 else own) for f in neighbor_flows]
-        flow = []
+        flow = list(own)
         value = list(reference)
-        for base in range(0, dim * self.order, dim):
-            end = base + dim
-            for weight, theirs, mine in pairs:      # neighbour by neighbour, as a sum in order
-                value = [x + weight * (t - m) for x, t, m in zip(value, theirs[base:end], mine[base:end])]
-            flow += [o + x for o, x in zip(own[base:end], value)]
+        for stage in range(self.order):
+            base = stage * dim
+            for d in range(dim):
+                c = base + d
+                x = value[d]
+                for weight, theirs, mine in pairs:
+                    x += weight * (theirs[c] - mine[c])
+                value[d] = x
+                flow[c] = own[c] + x
         self.value = value
         self.flow = flow
         return value
