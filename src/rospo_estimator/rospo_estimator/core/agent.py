@@ -29,7 +29,7 @@ NAN2 = (NAN, NAN)
 _HISTORY = 64   # own velocities kept for pairing with late neighbour messages
 _BRIDGE_SAMPLES = 5   # an edge steps over this many lost samples; more restart its window
 _FRAME_SPEED = 3.0    # the body frame follows its edge fully above this many direction thresholds ...
-_FRAME_GAIN = 0.1
+_FRAME_GAIN = 0.1     # ... with this gain per sample
 # Channels of the agreement average after the three of stages 7-8: weights and weighted values.
 # z_C is not among them: it turns with the load, and an average consensus of a rotating vector
 # lags it by several centimetres on slow graphs, while every robot's own z_C is already close.
@@ -103,13 +103,11 @@ class AgentEstimator:
         self._centroid_body: tuple[float, float] | None = None
         # The most certain z_C known (own or relayed), held in our body frame, where a rigid
         # load's is constant: (body value, std, age in samples since its robot fitted it, that
-        # robot); what we send of it (world frame at this sample, std, age, robot); and the
-        # std we publish.
+        # robot and its session); and what we send of it (world frame at this sample, the rest
+        # alike).
         self._com_held: tuple[tuple[float, float], float, int, tuple[int, int]] | None = None
         self._com: tuple[tuple[float, float], float, int, tuple[int, int]] = (NAN2, NAN, 0, (0, 0))
         self._session = 0                    # the stamp of our first sample: who we are since
-        self._com_body = NAN2
-        self._com_std = NAN
         self._last_agreed: tuple[float, float, float, float] | None = None
 
     def neighbor_states(self) -> dict[int, tuple[int, tuple[float, float]]]:
@@ -189,7 +187,8 @@ class AgentEstimator:
         kinematics = self._kinematics_settled(stamp, omega, z_i, live)
         self._track_departed(stamp, omega, z_i)
         z_c = self._step_dynamics(stamp, omega, z_i, measurement.velocity, total_force, total_torque, live)
-        z_c_std = self._com_std
+        held = self._com_held
+        z_c_std = NAN if held is None else self._com_score(held[1], held[2])
         inertia, inertia_std, mass, mass_std, converged = self._agreed(mean, z_c_std)
         converged = self._held(stamp, converged, inertia, mass)
         self._converged_age = self._converged_age + 1 if converged & _DYNAMICS == _DYNAMICS else 0
@@ -414,19 +413,22 @@ class AgentEstimator:
             self._share(own)
         return z_c
 
+    def _com_score(self, std: float, age: int) -> float:
+        """A held z_C's std counted larger with age: doubled after com_hold_time."""
+        return std * (1.0 + age * (self.params.sample_time / self.params.com_hold_time))
+
     def _best_com(self, stamp: int, omega: float, frame, own_body, own_std: float, live, paused: bool):
         """The z_C to publish among the one we hold, our own fit's, and those our neighbours
         still heard from send; kept in the body frame (`frame`, of the previous sample), where
         it stays valid while its robot is silent or restarting. A newer value from the robot
-        that fitted the one we hold, since the same start, replaces it (its fit has seen more
-        data, even if it is less sure now: an early fit can be sure and wrong); between robots, the smaller std wins, counted larger with age (doubled
-        after com_hold_time) so that an old value fades; ours on a tie. A value is held past
-        neighbor_timeout since its robot fitted it only while the team is paused (a robot
-        restarts): otherwise a robot whose fit stopped vouching for a value it was sure of
-        (an early fit can be sure and wrong) would leave it standing. Returns z_C in the
-        world at this sample (turned by omega*Ts), None if none is known."""
+        that fitted the one we hold, since the same start, replaces it: its fit has seen more
+        data, even if it is less sure now (an early fit can be sure and wrong). Between robots
+        the smaller _com_score wins, so that an old value fades; ours on a tie. A value is held
+        past neighbor_timeout since its robot fitted it only while the team is paused (a robot
+        restarts): otherwise a robot whose fit stopped vouching for a value would leave it
+        standing. Returns z_C in the world at this sample (turned by omega*Ts), None if none."""
         ts = self.params.sample_time
-        per_sample = ts / self.params.com_hold_time
+        score = self._com_score
         max_age = math.inf if paused else self.timeout_ns / self.ts_ns
         best = self._com_held                          # (body, std, age, (robot, session))
 
@@ -435,12 +437,12 @@ class AgentEstimator:
                 return True
             if source == best[3]:
                 return age < best[2]
-            return std * (1.0 + age * per_sample) < best[1] * (1.0 + best[2] * per_sample)
+            return score(std, age) < score(best[1], best[2])
 
         if best is not None:
             best = (best[0], best[1], best[2] + 1, best[3]) if best[2] + 1 <= max_age else None
         me = (self.agent_id, self._session)
-        if own_body is not None and (better(own_std, 0, me) or own_std <= best[1] * (1.0 + best[2] * per_sample)):
+        if own_body is not None and (better(own_std, 0, me) or own_std <= score(best[1], best[2])):
             best = (own_body, own_std, 0, me)
         if self._frame_set and not math.isnan(self.omega):     # a relay is turned by our rate
             for _, msg in live:
@@ -456,11 +458,11 @@ class AgentEstimator:
                 best = ((frame[0] * wx + frame[1] * wy, frame[0] * wy - frame[1] * wx), std, age, source)
         self._com_held = best
         if best is None:
-            self._com, self._com_body, self._com_std = (NAN2, NAN, 0, (0, 0)), NAN2, NAN
+            self._com = (NAN2, NAN, 0, (0, 0))
             return None
         (cx, cy), std, age, source = best
         z_c = rotate((frame[0] * cx - frame[1] * cy, frame[1] * cx + frame[0] * cy), omega * ts)
-        self._com, self._com_body, self._com_std = (z_c, std, age, source), (cx, cy), std * (1.0 + age * per_sample)
+        self._com = (z_c, std, age, source)
         return z_c
 
     def _share(self, own: "_OwnFits") -> None:
@@ -522,7 +524,8 @@ class AgentEstimator:
         hold = p.converged_hold * 1e9
         checks = ((CONVERGED_INERTIA, "inertia", (inertia,), p.converged_relative_std * inertia),
                   (CONVERGED_MASS, "mass", (mass,), p.converged_relative_std * mass),
-                  (CONVERGED_Z_C, "z_c", self._com_body, p.converged_com_std))
+                  (CONVERGED_Z_C, "z_c", NAN2 if self._com_held is None else self._com_held[0],
+                   p.converged_com_std))
         for bit, name, value, bound in checks:
             anchor = self._anchors.get(name)
             if not bits & bit:

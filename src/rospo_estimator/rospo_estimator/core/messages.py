@@ -84,13 +84,10 @@ class ExchangeMessage:
             return "infinite value"
         if self.degree < 1:
             return "degree below 1"
-        if self.departed_ids and (len(self.departed_z) != 2 * len(self.departed_ids)
-                                  or not math.isfinite(sum(self.departed_z))):
-            return "departed_z does not match departed_ids"
-        if self.departed_z and not self.departed_ids:
+        if len(self.departed_z) != 2 * len(self.departed_ids) or not math.isfinite(sum(self.departed_z)):
             return "departed_z does not match departed_ids"
         if self.team_age < 0 or self.converged_age < 0 or self.com_age < 0 or self.com_session < 0:
-            return "negative team_age, converged_age or com_age"
+            return "negative team_age, converged_age, com_age or com_session"
         com_std = self.com_std
         if math.isinf(self.com[0]) or math.isinf(self.com[1]) or math.isinf(com_std) or com_std < 0.0:
             return "infinite com or negative com_std"

@@ -83,8 +83,8 @@ class EstimatorParams:
         for name in ("rotation_friction", "mass_friction"):
             if getattr(self, name) not in FRICTION_MODELS:
                 raise ValueError(f"{name} must be one of {FRICTION_MODELS}, got {getattr(self, name)!r}")
-        for name in ("com_hold_time", "rotation_window", "mass_window", "rotation_memory", "mass_memory", "fit_row_period",
-                     "fit_solve_period"):
+        for name in ("com_hold_time", "rotation_window", "mass_window", "rotation_memory", "mass_memory",
+                     "fit_row_period", "fit_solve_period"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be positive, got {getattr(self, name)}")
         if self.fit_input_delay < 0:
