@@ -114,32 +114,38 @@ def test_play_refuses_bad_inputs_with_one_line(case, tmp_path):
     assert not (tmp_path / "run" / "logs").exists(), "no node may start on bad input"
 
 
-def live_run_with_fault(tmp_path, seconds: float, *fault):
-    """A live play of rospo_ideal with a fault option; (experiment dir, estimates, first stamp)."""
-    exp = experiment("rospo_ideal", seconds)
-    bag, platform, graph = files(exp)
-    run = rospo("play", bag, "--platform", platform, "--graph", graph, "--out", tmp_path / "run", *fault,
-                "--no-plots")
-    assert run.returncode == 0, run.stderr[-3000:]
-    estimates = read_estimates(tmp_path / "run" / "estimates")
-    return exp, estimates, min(e.stamp_ns for rows in estimates.values() for e in rows)
+class FaultRun:
+    """A live play of rospo_ideal with a fault option: its estimates per agent, by the time
+    since the first stamp, against the experiment's true rate."""
+
+    def __init__(self, tmp_path, seconds: float, *fault):
+        exp = experiment("rospo_ideal", seconds)
+        bag, platform, graph = files(exp)
+        run = rospo("play", bag, "--platform", platform, "--graph", graph, "--out", tmp_path / "run", *fault,
+                    "--no-plots")
+        assert run.returncode == 0, run.stderr[-3000:]
+        self.estimates = read_estimates(tmp_path / "run" / "estimates")
+        self.t0 = min(e.stamp_ns for rows in self.estimates.values() for e in rows)
+        truth = np.load(exp / "truth.npz")
+        self.omega_true = dict(zip(truth["stamps_ns"].tolist(), truth["omega"]))
+
+    def after(self, agent: int, seconds: float):
+        return [e for e in self.estimates[agent] if (e.stamp_ns - self.t0) * 1e-9 > seconds]
+
+    def omega_rms(self, rows) -> float:
+        return float(np.sqrt(np.mean(np.square([e.omega - self.omega_true[e.stamp_ns] for e in rows]))))
 
 
 def test_a_killed_agent_does_not_stop_the_others_in_a_live_run(tmp_path):
-    exp, estimates, t0 = live_run_with_fault(tmp_path, 14.0, "--kill", "2@5")
-    last = {a: (max(e.stamp_ns for e in rows) - t0) * 1e-9 for a, rows in estimates.items()}
+    run = FaultRun(tmp_path, 14.0, "--kill", "2@5")
+    last = {a: (max(e.stamp_ns for e in rows) - run.t0) * 1e-9 for a, rows in run.estimates.items()}
     assert last[2] < 7.0, "agent 2 was killed at 5 s of playback"
-    truth = np.load(exp / "truth.npz")
-    omega_true = dict(zip(truth["stamps_ns"].tolist(), truth["omega"]))
     for a in (1, 3, 4):
         assert last[a] > 13.0, (a, last)
-        late = [e for e in estimates[a] if (e.stamp_ns - t0) * 1e-9 > 9.0]
-        assert len(late) > 300
+        assert len(run.after(a, 9.0)) > 300
     # agents 3 and 4 still have their edge: their rate stays right after agent 2 died
     for a in (3, 4):
-        late = [e for e in estimates[a] if (e.stamp_ns - t0) * 1e-9 > 9.0]
-        err = [e.omega - omega_true[e.stamp_ns] for e in late]
-        assert np.sqrt(np.mean(np.square(err))) < 0.02, a
+        assert run.omega_rms(run.after(a, 9.0)) < 0.02, a
     metrics = json.loads((tmp_path / "run" / "metrics.json").read_text())
     assert metrics["mode"] == "live"
     assert metrics["live"]["per_agent"]["1"]["fraction_processed"] > 0.9
@@ -153,27 +159,18 @@ def test_a_restarted_agent_rejoins_a_live_run_and_nobody_else_restarts(tmp_path)
     settles again about 10 s after it is back when the machine keeps up; under CPU load, late
     samples can keep it from settling within this run: test_network_accuracy checks it under
     live timing in one process.)"""
-    exp, estimates, t0 = live_run_with_fault(tmp_path, 30.0, "--restart", "2@5")
-    truth = np.load(exp / "truth.npz")
-    omega_true = dict(zip(truth["stamps_ns"].tolist(), truth["omega"]))
-
-    def after(a, seconds):
-        return [e for e in estimates[a] if (e.stamp_ns - t0) * 1e-9 > seconds]
-
-    def omega_rms(rows):
-        return np.sqrt(np.mean(np.square([e.omega - omega_true[e.stamp_ns] for e in rows])))
-
-    samples = [e.sample for e in estimates[2]]
+    run = FaultRun(tmp_path, 30.0, "--restart", "2@5")
+    samples = [e.sample for e in run.estimates[2]]
     restarts = [k for k in range(1, len(samples)) if samples[k] < samples[k - 1]]
     assert len(restarts) == 1, "agent 2 is one new process after the restart"
-    assert (estimates[2][restarts[0]].stamp_ns - t0) * 1e-9 < 12.0
-    late = after(2, 20.0)
-    assert len(late) > 300 and omega_rms(late) < 0.02
+    assert (run.estimates[2][restarts[0]].stamp_ns - run.t0) * 1e-9 < 12.0
+    late = run.after(2, 20.0)
+    assert len(late) > 300 and run.omega_rms(late) < 0.02
     for a in (1, 3, 4):
-        assert estimates[a][-1].rejected_messages == 0, a
+        assert run.estimates[a][-1].rejected_messages == 0, a
     for a in (3, 4):
-        assert omega_rms(after(a, 3.0)) < 0.02, a
-    assert omega_rms(after(1, 15.0)) < 0.02
+        assert run.omega_rms(run.after(a, 3.0)) < 0.02, a
+    assert run.omega_rms(run.after(1, 15.0)) < 0.02
 
 
 @pytest.mark.parametrize("scenario", ["rospo_ideal", "rospo_noisy"])
