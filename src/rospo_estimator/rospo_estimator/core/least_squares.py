@@ -1,7 +1,9 @@
 """Recursive least squares over nested models, with forgetting, model selection and covariance.
 
 Stages 9 and 11 fit constants (J, z_C, m and friction) that enter linearly. Rows come in
-batches (one numpy update per batch keeps the per-sample cost of the agent flat). The models
+batches (one update per batch keeps the per-sample cost of the agent flat). The matrices are at
+most 5 x 5: plain Python on lists is several times cheaper than numpy's per-call overhead, and
+one Cholesky factor serves every model (a leading block of it is the smaller model's factor). The models
 are nested: model q uses the first q columns, so one information matrix serves them all. A
 friction column enters only when it explains the data: the larger model must cut the residual
 by more than chance would (an F test on the independent windows), so friction terms cost
@@ -15,15 +17,15 @@ import numpy as np
 
 @dataclass(frozen=True)
 class Fit:
-    theta: np.ndarray            # full length; columns outside the chosen model are 0
-    covariance: np.ndarray       # of theta, same shape squared (0 outside the model)
+    theta: tuple[float, ...]                 # full length; columns outside the chosen model are 0
+    covariance: tuple[tuple[float, ...], ...]   # of theta, same shape squared (0 outside the model)
     columns: int                 # size of the chosen model
     excitation: float            # smallest eigenvalue of the chosen model's normalized information
     residual_rms: float          # per row
     rows: float                  # effective number of rows (with forgetting)
 
     def std(self, i: int) -> float:
-        return math.sqrt(max(0.0, float(self.covariance[i, i])))
+        return math.sqrt(max(0.0, self.covariance[i][i]))
 
 
 class NestedLeastSquares:
@@ -45,8 +47,8 @@ class NestedLeastSquares:
         self.batch = max(1, batch)
         self._pending_phi: list = []
         self._pending_y: list = []
-        self.a = np.zeros((dimension, dimension))
-        self.b = np.zeros(dimension)
+        self.a = [[0.0] * dimension for _ in range(dimension)]   # information matrix (upper triangle)
+        self.b = [0.0] * dimension
         self.yy = 0.0
         self.count = 0.0
 
@@ -57,62 +59,116 @@ class NestedLeastSquares:
         self._pending_y.extend(ys)
         if len(self._pending_y) < self.batch:
             return False
-        self.add(np.array(self._pending_phi), np.array(self._pending_y))
+        self.add(self._pending_phi, self._pending_y)
         self._pending_phi.clear()
         self._pending_y.clear()
         return self.solve()
 
-    def add(self, phi: np.ndarray, y: np.ndarray) -> None:
-        """Rows phi (k, p) and observations y (k,), oldest first."""
+    def add(self, phi, y) -> None:
+        """Rows phi (k rows of p) and observations y (k), oldest first."""
         k = len(y)
         if k == 0:
             return
+        p = self.p
+        a, b = self.a, self.b
         lam = self.forget
         if lam < 1.0:
-            w = lam ** np.arange(k - 1, -1, -1, dtype=float)
             decay = lam ** k
-            self.a *= decay
-            self.b *= decay
+            for i in range(p):
+                row = a[i]
+                for j in range(i, p):
+                    row[j] *= decay
+                b[i] *= decay
             self.yy *= decay
             self.count *= decay
-        else:
-            w = np.ones(k)
-        wphi = phi * w[:, None]
-        self.a += wphi.T @ phi
-        self.b += wphi.T @ y
-        self.yy += float(w @ (y * y))
-        self.count += float(w.sum())
+        yy = count = 0.0
+        for r in range(k):
+            w = lam ** (k - 1 - r) if lam < 1.0 else 1.0
+            row = [float(v) for v in phi[r]]
+            yr = float(y[r])
+            for i in range(p):
+                wi = w * row[i]
+                ai = a[i]
+                for j in range(i, p):
+                    ai[j] += wi * row[j]
+                b[i] += wi * yr
+            yy += w * yr * yr
+            count += w
+        self.yy += yy
+        self.count += count
 
-    def _solve(self, q: int):
-        a = self.a[:q, :q]
-        scale = np.sqrt(np.diag(a))
-        if not np.all(scale > 0.0):
-            return None
-        norm = a / np.outer(scale, scale)
-        norm[np.diag_indices(q)] += self.ridge
-        try:
-            chol = np.linalg.cholesky(norm)
-        except np.linalg.LinAlgError:
-            return None
-        rhs = self.b[:q] / scale
-        theta = np.linalg.solve(chol.T, np.linalg.solve(chol, rhs)) / scale
-        rss = max(0.0, self.yy - 2.0 * float(theta @ self.b[:q]) + float(theta @ a @ theta))
-        return theta, rss, norm, scale
+    def _factor(self, q: int):
+        """Scale, normalized information (with the ridge) and its Cholesky factor for the
+        largest leading block of at most q columns that can be factored; its size first."""
+        a = self.a
+        scale = []
+        for i in range(q):
+            d = a[i][i]
+            if not d > 0.0:
+                break
+            scale.append(math.sqrt(d))
+        q = len(scale)
+        norm = [[(a[i][j] if j >= i else a[j][i]) / (scale[i] * scale[j]) for j in range(q)] for i in range(q)]
+        for i in range(q):
+            norm[i][i] += self.ridge
+        chol = [[0.0] * q for _ in range(q)]
+        for i in range(q):
+            ci = chol[i]
+            for j in range(i + 1):
+                cj = chol[j]
+                s = norm[i][j]
+                for t in range(j):
+                    s -= ci[t] * cj[t]
+                if i == j:
+                    if not s > 0.0:
+                        return i, scale, norm, chol
+                    ci[i] = math.sqrt(s)
+                else:
+                    ci[j] = s / cj[j]
+        return q, scale, norm, chol
+
+    def _theta(self, q: int, scale, chol, forward) -> tuple[list[float], float]:
+        """Model q's coefficients (back substitution on the leading block) and residual sum."""
+        x = [0.0] * q
+        for i in range(q - 1, -1, -1):
+            s = forward[i]
+            for t in range(i + 1, q):
+                s -= chol[t][i] * x[t]
+            x[i] = s / chol[i][i]
+        theta = [x[i] / scale[i] for i in range(q)]
+        a, b = self.a, self.b
+        fit_b = 0.0
+        quad = 0.0
+        for i in range(q):
+            fit_b += theta[i] * b[i]
+            row = a[i]
+            s = row[i] * theta[i]
+            for j in range(i + 1, q):
+                s += 2.0 * row[j] * theta[j]
+            quad += theta[i] * s
+        return theta, max(0.0, self.yy - 2.0 * fit_b + quad)
 
     def solve(self) -> Fit | None:
         """The smallest model the data do not reject in favour of a larger one; None before
         every column of the smallest model has been excited."""
+        usable, scale, norm, chol = self._factor(self.models[-1])
+        forward = []
+        for i in range(usable):            # L y = b / scale: its leading entries serve every model
+            s = self.b[i] / scale[i]
+            ci = chol[i]
+            for t in range(i):
+                s -= ci[t] * forward[t]
+            forward.append(s / ci[i])
         independent = self.count / self.kappa
         chosen = None
         for q in self.models:
-            got = self._solve(q)
-            if got is None:
+            if q > usable:
                 break
+            theta, rss1 = self._theta(q, scale, chol, forward)
             if chosen is None:
-                chosen = (q, *got)
+                chosen = (q, theta, rss1)
                 continue
-            q0, _, rss0, *_ = chosen
-            _, rss1, *_ = got
+            q0, _, rss0 = chosen
             dof = independent - q
             if dof <= 1.0:
                 break
@@ -123,17 +179,29 @@ class NestedLeastSquares:
             # Significant beyond chance, and worth it: a term that takes out less than a
             # twentieth of the misfit only models the discretization or the consensus error.
             if f_stat > self.f_critical and gain > self.min_gain * rss0:
-                chosen = (q, *got)
+                chosen = (q, theta, rss1)
         if chosen is None:
             return None
-        q, theta_q, rss, norm, scale = chosen
+        q, theta_q, rss = chosen
         dof = max(1.0, self.count - self.kappa * q)
-        sigma2 = rss / dof
-        inv_norm = np.linalg.inv(norm)
-        cov_q = self.kappa * sigma2 * inv_norm / np.outer(scale, scale)
-        theta = np.zeros(self.p)
-        theta[:q] = theta_q
-        cov = np.zeros((self.p, self.p))
-        cov[:q, :q] = cov_q
-        excitation = float(np.linalg.eigvalsh(norm)[0])
-        return Fit(theta, cov, q, excitation, math.sqrt(rss / max(self.count, 1.0)), self.count)
+        c = self.kappa * rss / dof           # kappa sigma^2
+        # (L L^T)^-1 = L^-T L^-1, L^-1 by forward substitution on the leading block.
+        inv_l = [[0.0] * q for _ in range(q)]
+        for col in range(q):
+            for i in range(col, q):
+                s = 1.0 if i == col else 0.0
+                ci = chol[i]
+                for t in range(col, i):
+                    s -= ci[t] * inv_l[t][col]
+                inv_l[i][col] = s / ci[i]
+        p = self.p
+        cov = [[0.0] * p for _ in range(p)]
+        for i in range(q):
+            for j in range(i, q):
+                s = 0.0
+                for t in range(j, q):
+                    s += inv_l[t][i] * inv_l[t][j]
+                cov[i][j] = cov[j][i] = c * s / (scale[i] * scale[j])
+        theta = tuple(theta_q) + (0.0,) * (p - q)
+        excitation = float(np.linalg.eigvalsh(np.array([row[:q] for row in norm[:q]]))[0])
+        return Fit(theta, tuple(map(tuple, cov)), q, excitation, math.sqrt(rss / max(self.count, 1.0)), self.count)

@@ -24,12 +24,14 @@ class Measurement:
         return None
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class ExchangeMessage:
     """What robot i sends its neighbours after handling input sample number `sample`.
 
     stamp_ns is the stamp of the data inside: after a rejected input the robot repeats its last
     data under the new sample number, so that lockstep neighbours are never left waiting.
+    Never changed once sent (in process, one object reaches every neighbour); not frozen only
+    because a frozen dataclass of 19 fields costs 2.6 µs more to build, at every sample.
     """
     agent_id: int
     sample: int

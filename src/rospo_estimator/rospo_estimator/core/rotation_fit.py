@@ -10,8 +10,6 @@ observer, whose constant gains made J wander with noise and diverge on loads it 
 """
 import math
 
-import numpy as np
-
 from rospo_estimator.core.friction import RATE_EPS, smooth_sign
 from rospo_estimator.core.least_squares import Fit, NestedLeastSquares
 from rospo_estimator.core.windowed import WindowedIntegrals
@@ -57,8 +55,7 @@ class RotationFit:
         fit = self.ls.queue(((d_omega, -g1, -g2, w, sg),), (eta,))
         if fit is not False:
             self.fit = fit
-            self._com_std = (math.nan if fit is None else
-                             math.sqrt(max(0.0, float(np.linalg.eigvalsh(fit.covariance[1:3, 1:3])[-1]))))
+            self._com_std = math.nan if fit is None else math.sqrt(_largest_eigenvalue(fit.covariance, 1))
 
     # -- results ------------------------------------------------------------------------------
     @property
@@ -94,3 +91,10 @@ class RotationFit:
         if self.fit is None:
             return (math.nan, math.nan)
         return (float(self.fit.theta[3]), float(self.fit.theta[4]))
+
+
+def _largest_eigenvalue(matrix, i: int) -> float:
+    """Of the symmetric 2 x 2 block at (i, i), in closed form; at least 0."""
+    a, b, c = matrix[i][i], matrix[i][i + 1], matrix[i + 1][i + 1]
+    mid = 0.5 * (a + c)
+    return max(0.0, mid + math.hypot(0.5 * (a - c), b))
