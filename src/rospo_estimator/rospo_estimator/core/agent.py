@@ -58,6 +58,7 @@ class AgentEstimator:
         self.neighbors = neighbors
         self.params = p = params
         self.ts_ns = int(round(p.sample_time * 1e9))
+        self._fit_delay = p.samples(p.fit_delay)     # in samples: checked at every sample
         self.timeout_ns = int(round(p.neighbor_timeout * 1e9))
         self.edges = {j: EdgeEstimator(p.sample_time, p.direction_threshold, p.direction_gain,
                                        p.samples(p.length_window), p.length_limit,
@@ -92,6 +93,7 @@ class AgentEstimator:
         self._edge_queue: dict[int, list[tuple[int, tuple[float, float]]]] = {}
         self._edge_stamp: dict[int, int] = {}
         self._sent: ExchangeMessage | None = None
+        self._weights: dict[int, float] = {}    # W_ij by the neighbour's degree
         self._kinematics_since: int | None = None
         self._own_age = 0                   # samples since our own z_i settled
         self.team_age = 0                   # samples since every robot's did (see _kinematics_settled)
@@ -117,19 +119,25 @@ class AgentEstimator:
     # -- inputs ---------------------------------------------------------------------------------
     def _accept_messages(self, inbox: Mapping[int, "ExchangeMessage | Sequence[ExchangeMessage]"]) -> None:
         """Take each neighbour's new messages, oldest first; edges will consume every one."""
+        latest = self._latest
         for j, got in inbox.items():
-            for msg in (got,) if isinstance(got, ExchangeMessage) or got is None else got:
-                if msg is None or msg is self._latest.get(j):
+            if got is None:
+                continue
+            for msg in (got,) if type(got) is ExchangeMessage else got:
+                previous = latest.get(j)
+                if msg is None or msg is previous:
                     continue
-                previous = self._latest.get(j)
                 if (j not in self.edges or msg.agent_id != j or msg.problem() is not None
                         or (previous is not None and msg.stamp_ns < previous.stamp_ns)):
                     self.rejected_messages += 1
                     continue
-                self._latest[j] = msg
+                latest[j] = msg
                 self._received[j].append(msg)
                 if msg.stamp_ns > 0:
-                    self._edge_queue.setdefault(j, []).append((msg.stamp_ns, msg.velocity))
+                    queue = self._edge_queue.get(j)
+                    if queue is None:
+                        queue = self._edge_queue[j] = []
+                    queue.append((msg.stamp_ns, msg.velocity))
 
     def _live(self, stamp_ns: int) -> list[tuple[int, ExchangeMessage]]:
         return [(j, m) for j, m in self._latest.items() if stamp_ns - m.stamp_ns <= self.timeout_ns]
@@ -192,7 +200,11 @@ class AgentEstimator:
         inertia, inertia_std, mass, mass_std, converged = self._agreed(mean, z_c_std)
         converged = self._held(stamp, converged, inertia, mass)
         self._converged_age = self._converged_age + 1 if converged & _DYNAMICS == _DYNAMICS else 0
-        self.converged_age = min([self._converged_age, *(m.converged_age + 1 for _, m in live)])
+        age = self._converged_age
+        for _, m in live:
+            if m.converged_age + 1 < age:
+                age = m.converged_age + 1
+        self.converged_age = age
         own = self._own
         v_c = self._com_velocity(omega, z_i, z_c, measurement.velocity)
 
@@ -258,17 +270,23 @@ class AgentEstimator:
         return [e.omega for j, e in self.edges.items()
                 if not math.isnan(e.length) and stamp - self._edge_stamp.get(j, 0) <= self.timeout_ns]
 
+    def _weight(self, degree: int) -> float:
+        """W_ij for a neighbour of this degree (cached: it is needed twice per neighbour per sample)."""
+        weight = self._weights.get(degree)
+        if weight is None:
+            weight = self._weights[degree] = metropolis_weight(len(self.neighbors), degree)
+        return weight
+
     def _step_centroid(self, pairs, omega: float):
         """Stage 5 on agreed edge vectors, each neighbour's message paired with our own of the
         same sample (in lockstep: both of sample k-1). Returns the state and z_i."""
-        degree = len(self.neighbors)
         terms = []
         for theirs, own_msg in pairs:
             their_edge = theirs.edge(self.agent_id)
             own_edge = own_msg.edge(theirs.agent_id)
             if their_edge is None or own_edge is None:
                 continue
-            weight = metropolis_weight(degree, theirs.degree)
+            weight = self._weight(theirs.degree)
             terms.append((weight, theirs.centroid,
                           agreed_edge(own_edge, their_edge, self.edges[theirs.agent_id].omega,
                                       self.params.sample_time)))
@@ -284,8 +302,8 @@ class AgentEstimator:
         """Stages 7-8 (f_i and z_i x f_i + tau_i), the agreement channels and the centroid mean."""
         fx, fy = measurement.force
         torque_term = z_i[0] * fy - z_i[1] * fx + measurement.torque
-        degree = len(self.neighbors)
-        flows = [(metropolis_weight(degree, theirs.degree), theirs.flow, own_msg.flow) for theirs, own_msg in pairs]
+        weight = self._weight
+        flows = [(weight(theirs.degree), theirs.flow, own_msg.flow) for theirs, own_msg in pairs]
         z_norm2 = z_i[0] * z_i[0] + z_i[1] * z_i[1]
         mean = self.consensus.step([fx, fy, torque_term, *self._raw, *state, z_norm2], flows)
         self._centroid_mean = (mean[_CENTROID_AT], mean[_CENTROID_AT + 1])
@@ -324,7 +342,11 @@ class AgentEstimator:
             self._own_age += 1
             # Each neighbour still heard from, by its newest message: a late one only makes the
             # count smaller; a silent one (dead) no longer holds the team back.
-            self.team_age = min([self._own_age, *(m.team_age + 1 for _, m in live)])
+            age = self._own_age
+            for _, m in live:
+                if m.team_age + 1 < age:
+                    age = m.team_age + 1
+            self.team_age = age
         return True
 
     def _track_departed(self, stamp: int, omega: float, z_i) -> None:
@@ -378,7 +400,7 @@ class AgentEstimator:
         wrong; the fits pause (their windows restart) and keep publishing their last solution."""
         p = self.params
         self._wrench_history.append((total_force, total_torque))
-        paused = self.team_age < p.samples(p.fit_delay)
+        paused = self.team_age < self._fit_delay
         if self.rotation is None and not paused:
             self.rotation = RotationFit(*self._fit_args)
         # The rate and the frame describe sample k-1 (stage 6 pairs with neighbours' k-1) and
@@ -489,7 +511,7 @@ class AgentEstimator:
         bits are those of the reported values' uncertainty."""
         own = self._own
         inertia, inertia_std, mass, mass_std = own.inertia, own.inertia_std, own.mass, own.mass_std
-        if self.params.agreement and self.team_age < self.params.samples(self.params.fit_delay):
+        if self.params.agreement and self.team_age < self._fit_delay:
             # The team is not settled (a robot restarts or joins): the consensus passes through
             # a transient (its running sums start again from zero), and the fits pause. The
             # team's values of before hold, like the fits' own.
@@ -547,7 +569,8 @@ class AgentEstimator:
             velocity=tuple(velocity), centroid=self.centroid.value, omega=self.omega,
             edge_ids=self.neighbors, edge_z=tuple(edge_z), flow=tuple(self.consensus.flow),
             team_age=self.team_age, converged_age=self.converged_age,
-            departed_ids=tuple(self.departed), departed_z=tuple(v for z in self.departed.values() for v in z),
+            departed_ids=tuple(self.departed) if self.departed else (),
+            departed_z=tuple(v for z in self.departed.values() for v in z) if self.departed else (),
             com=self._com[0], com_std=self._com[1], com_age=self._com[2], com_source=self._com[3][0],
             com_session=self._com[3][1])
 

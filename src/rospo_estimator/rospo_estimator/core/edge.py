@@ -15,7 +15,7 @@ robot j computes z_ji = -z_ij and omega_ji = omega_ij exactly, to the last bit.
 import math
 from collections import deque
 
-from rospo_estimator.core.planar import Vec, rotate
+from rospo_estimator.core.planar import Vec
 
 _NOISE_GAIN = 0.01     # per sample, of the running estimate of z_ij dot's noise
 
@@ -81,7 +81,10 @@ class EdgeEstimator:
         predicted = None
         measured = None
         if self.direction is not None:
-            predicted = rotate(self.direction, self.omega * self.ts * samples)
+            angle = self.omega * self.ts * samples
+            c, sn = math.cos(angle), math.sin(angle)
+            ex, ey = self.direction
+            predicted = (c * ex - sn * ey, sn * ex + c * ey)    # planar.rotate, inlined: every sample
         if speed > floor:
             # Stage 2: the measured direction Q zdot/|zdot|, up to sign.
             mx, my = -ry / speed, rx / speed

@@ -18,8 +18,10 @@ class Measurement:
     torque: float = 0.0
 
     def problem(self) -> str | None:
-        values = (*self.velocity, *self.force, self.torque)
-        if not all(math.isfinite(v) for v in values):
+        (vx, vy), (fx, fy) = self.velocity, self.force
+        # A finite sum has finite terms (NaN and inf survive it); only then look at each.
+        if not math.isfinite(vx + vy + fx + fy + self.torque) and not all(
+                math.isfinite(v) for v in (vx, vy, fx, fy, self.torque)):
             return "non-finite value"
         return None
 
