@@ -52,7 +52,9 @@ def accuracy(scenario_name: str, traj) -> list[str]:
 
 
 def step_costs(n: int, seconds: float) -> dict:
-    """Time every robot's step separately; bytes of its exchange message; its memory."""
+    """Time every robot's step separately, before its fits start and while they run (a solve
+    every fit_solve_period makes the mean larger than the median); bytes of its exchange
+    message; its memory."""
     from rclpy.serialization import serialize_message
 
     from rospo_estimator.nodes.convert import exchange_to_ros
@@ -67,6 +69,7 @@ def step_costs(n: int, seconds: float) -> dict:
     agents = {a: AgentEstimator(a, graph.neighbors(a), params) for a in graph.agents}
     outbox = {}
     times = []
+    fitting = []
     clock = time.perf_counter_ns
     tracemalloc.stop()          # memory of the construction only; tracing would distort the timing
     gc.disable()
@@ -74,10 +77,11 @@ def step_costs(n: int, seconds: float) -> dict:
         new = {}
         for a, agent in agents.items():
             inbox = {j: outbox[j] for j in agent.neighbors if j in outbox}
+            started = agent.rotation is not None
             t0 = clock()
             message, _ = agent.step(sample[a], inbox)
             if k > 100:
-                times.append(clock() - t0)
+                (fitting if started else times).append(clock() - t0)
             new[a] = message
         outbox = new
     gc.enable()
@@ -89,15 +93,19 @@ def step_costs(n: int, seconds: float) -> dict:
     tracemalloc.stop()
     del before
     sent = len(serialize_message(exchange_to_ros(outbox[1])))
-    return {"n": n, "median_us": statistics.median(times) / 1e3, "p90_us": float(np.percentile(times, 90)) / 1e3,
-            "p99_us": float(np.percentile(times, 99)) / 1e3, "bytes_sent": sent, "bytes_received": 2 * sent,
-            "memory_kib": per_agent_memory / 1024, "steps": len(times)}
+    if not fitting:             # a long ring's centroid settles late: its fits had not started
+        fitting = [math.nan]
+    return {"n": n, "warmup_median_us": statistics.median(times) / 1e3,
+            "median_us": statistics.median(fitting) / 1e3, "mean_us": statistics.fmean(fitting) / 1e3,
+            "p90_us": float(np.percentile(fitting, 90)) / 1e3, "p99_us": float(np.percentile(fitting, 99)) / 1e3,
+            "bytes_sent": sent, "bytes_received": 2 * sent, "memory_kib": per_agent_memory / 1024,
+            "steps": len(fitting)}
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--sizes", default="4,16,64")
-    parser.add_argument("--cost-seconds", type=float, default=20.0, help="simulated time of the cost runs")
+    parser.add_argument("--cost-seconds", type=float, default=60.0, help="simulated time of the cost runs")
     parser.add_argument("--skip-accuracy", action="store_true")
     args = parser.parse_args()
     if not args.skip_accuracy:
@@ -110,12 +118,15 @@ def main() -> None:
             for row in accuracy(name, traj):
                 print(row)
         print()
-    print(f"Cost of one robot per step at fixed degree 2 (ring), {args.cost_seconds:g} s simulated at 100 Hz")
-    print(f"{'n':>4} {'median µs':>10} {'p90 µs':>8} {'p99 µs':>8} {'bytes sent':>11} {'bytes recv':>11} {'memory KiB':>11}")
+    print(f"Cost of one robot per step at fixed degree 2 (ring), {args.cost_seconds:g} s simulated at 100 Hz; "
+          "median, mean and tails while the fits run, and the median before they start")
+    print(f"{'n':>4} {'median µs':>10} {'mean µs':>8} {'p90 µs':>8} {'p99 µs':>8} {'warm-up µs':>11} "
+          f"{'bytes sent':>11} {'bytes recv':>11} {'memory KiB':>11}")
     for n in (int(s) for s in args.sizes.split(",")):
         c = step_costs(n, args.cost_seconds)
-        print(f"{c['n']:>4} {c['median_us']:>10.1f} {c['p90_us']:>8.1f} {c['p99_us']:>8.1f} {c['bytes_sent']:>11} "
-              f"{c['bytes_received']:>11} {c['memory_kib']:>11.1f}")
+        print(f"{c['n']:>4} {c['median_us']:>10.1f} {c['mean_us']:>8.1f} {c['p90_us']:>8.1f} {c['p99_us']:>8.1f} "
+              f"{c['warmup_median_us']:>11.1f} {c['bytes_sent']:>11} {c['bytes_received']:>11} {c['memory_kib']:>11.1f}"
+              + ("   (the fits had not started: a long ring's centroid settles late)" if math.isnan(c['median_us']) else ""))
 
 
 if __name__ == "__main__":
