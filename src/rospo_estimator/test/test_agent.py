@@ -17,7 +17,9 @@ PARAMS = EstimatorParams(num_agents=4)
 
 def numbers(estimate):
     d = dataclasses.asdict(estimate)
-    for key in ("sample", "rejected_samples", "rejected_messages"):
+    # Counters; and the message robot 2 sends after its bad sample is not delivered below, so
+    # its neighbours count it lost.
+    for key in ("sample", "rejected_samples", "rejected_messages", "lost_messages"):
         d.pop(key)
     return repr(d)          # NaN-aware: every float to the last digit, nan as 'nan'
 

@@ -28,3 +28,10 @@ float64[2] friction           # translational viscous (N s/m) and Coulomb (N) fr
 float64[2] rotational_friction   # rotational viscous (N m s) and Coulomb (N m)
 float64 z_norm2_sum           # sum over the team of |z_k|^2, m^2 (consensus), for the control law; NaN before z_i settles
 uint32 team_converged_age     # samples for which every robot's m, J and z_c have been converged (0: not all yet); the closed loop switches on it
+
+# Degradation (extensions), counted since the agent started: live inputs lost or late.
+uint32 missed_samples         # own input samples that never came (gaps in the input stamps)
+uint32 lost_messages          # neighbour messages that never came (gaps in their sample numbers)
+uint32 late_messages          # neighbour messages more than one sample old when they arrived
+uint32 stale_neighbors        # neighbours not heard from within neighbor_timeout, now
+float64 z_i_std               # m: uncertainty of z_i from the common offset taken out of it

@@ -45,6 +45,11 @@ _CENTROID_AT = 3 + len(_AGREED)
 # paths) the robots far from the middle see the net wrench late and fit poorly; the team's
 # value is then the best-placed robot's, not an even mix.
 _MAX_WEIGHT = 1e6
+# The network mean of the centroid states (the common offset taken out of z_i) is low-passed
+# with this time constant, s, turning with the load. Live, the consensus pairs messages of
+# varying age, and a rotating state's average jitters by centimetres from one sample to the
+# next, while the offset itself only drifts.
+_MEAN_TIME = 0.5
 
 
 class AgentEstimator:
@@ -81,10 +86,17 @@ class AgentEstimator:
         self._own = _OwnFits()
         self.omega = NAN
         self._raw = [0.0] * len(_AGREED)     # own outputs fed to the agreement average
-        self._centroid_mean = (0.0, 0.0)      # network mean of the centroid states, last step
+        self._centroid_mean = (0.0, 0.0)      # network mean of the centroid states, low-passed
+        self._mean_jitter2 = 0.0
+        self.z_i_std = 0.0                    # of z_i from the offset taken out, m
+        self._omega = 0.0
         self.sample = 0                      # input samples handled (accepted or rejected)
         self.rejected_samples = 0
         self.rejected_messages = 0
+        self.missed_samples = 0               # input samples that never came (gaps in the stamps)
+        self.lost_messages = 0                # neighbour messages that never came (gaps in their samples)
+        self.late_messages = 0                # neighbour messages over a sample old on arrival
+        self._gap = 1
         self._last_stamp: int | None = None
         self._history: deque[tuple[int, tuple[float, float]]] = deque(maxlen=_HISTORY)
         self._latest: dict[int, ExchangeMessage] = {}
@@ -131,6 +143,10 @@ class AgentEstimator:
                         or (previous is not None and msg.stamp_ns < previous.stamp_ns)):
                     self.rejected_messages += 1
                     continue
+                if previous is not None and msg.sample > previous.sample + 1:
+                    self.lost_messages += msg.sample - previous.sample - 1
+                if self._last_stamp is not None and 0 < msg.stamp_ns < self._last_stamp:
+                    self.late_messages += 1
                 latest[j] = msg
                 self._received[j].append(msg)
                 if msg.stamp_ns > 0:
@@ -179,6 +195,14 @@ class AgentEstimator:
         stamp = measurement.stamp_ns
         if self._last_stamp is None:
             self._session = stamp
+            self._gap = 1
+        else:
+            # Sample times since the last sample handled: more than one where input samples were
+            # lost (live, a bridge that fell behind): what turns with the load turns that much
+            # further, and the fits integrate over that time.
+            self._gap = max(1, round((stamp - self._last_stamp) / self.ts_ns))
+            self.missed_samples += self._gap - 1
+        previous = self._last_stamp if self._last_stamp is not None else stamp
         self._last_stamp = stamp
         self._history.append((stamp, measurement.velocity))
 
@@ -187,7 +211,8 @@ class AgentEstimator:
         omega = 0.0 if math.isnan(self.omega) else self.omega
         live = self._live(stamp)           # the neighbours still heard from, once per sample
         pairs = [pair for j, _ in live if (pair := self._paired(j)) is not None]
-        state, z_i = self._step_centroid(pairs, omega)
+        self._omega = omega
+        state, z_i = self._step_centroid(pairs, omega, previous)
         mean = self._step_consensus(measurement, z_i, state, pairs)
         n = self.params.num_agents
         total_force = (n * mean[0], n * mean[1])          # f~ = n f_mean (n known, as the thesis)
@@ -221,23 +246,26 @@ class AgentEstimator:
             ready |= STAGE_INERTIA_COM | STAGE_COM_VELOCITY
         if not math.isnan(mass):
             ready |= STAGE_MASS
-        if self._centroid_since is not None:
+        if rates:
+            converged |= CONVERGED_OMEGA
+        if self._centroid_since is not None and self.z_i_std <= self.params.centroid_settle_tol:
             converged |= CONVERGED_Z_I
-            if rates:
-                converged |= CONVERGED_OMEGA
-                if converged & CONVERGED_Z_C:
-                    converged |= CONVERGED_V_C
+            if rates and converged & CONVERGED_Z_C:
+                converged |= CONVERGED_V_C
         estimate = Estimate(
             agent_id=self.agent_id, sample=k, stamp_ns=stamp,
             mass=mass, inertia=inertia,
-            z_i=z_i if self._centroid_since is not None else NAN2, z_c=z_c, omega=self.omega, v_c=v_c,
+            z_i=z_i if self._centroid_since is not None and self.z_i_std <= self.params.publish_com_std else NAN2, z_c=z_c, omega=self.omega, v_c=v_c,
             stages_ready=ready, rejected_samples=self.rejected_samples,
             rejected_messages=self.rejected_messages,
             mass_std=mass_std, inertia_std=inertia_std, z_c_std=z_c_std,
             converged=converged, identified=own.identified | self._identified(inertia, mass),
             friction=own.friction, rotational_friction=own.rotational_friction,
             z_norm2_sum=n * mean[-1] if self._centroid_since is not None else NAN,
-            team_converged_age=self.converged_age, departed=dict(self.departed) if self.departed else None)
+            team_converged_age=self.converged_age, departed=dict(self.departed) if self.departed else None,
+            missed_samples=self.missed_samples, lost_messages=self.lost_messages,
+            late_messages=self.late_messages, stale_neighbors=len(self.neighbors) - len(live),
+            z_i_std=self.z_i_std if self._centroid_since is not None else NAN)
         message = self._message(k, stamp, measurement.velocity)
         self._sent = message
         self._sent_history.append(message)
@@ -277,20 +305,27 @@ class AgentEstimator:
             weight = self._weights[degree] = metropolis_weight(len(self.neighbors), degree)
         return weight
 
-    def _step_centroid(self, pairs, omega: float):
+    def _step_centroid(self, pairs, omega: float, previous: int):
         """Stage 5 on agreed edge vectors, each neighbour's message paired with our own of the
-        same sample (in lockstep: both of sample k-1). Returns the state and z_i."""
+        same sample (in lockstep: both of sample k-1, the last one we handled, `previous`).
+        Live, the pair can be older (late messages, lost samples): its centroid and edge are
+        turned by the rate to `previous`, the time our state describes. Returns the state and z_i."""
         terms = []
+        ts = self.params.sample_time
         for theirs, own_msg in pairs:
             their_edge = theirs.edge(self.agent_id)
             own_edge = own_msg.edge(theirs.agent_id)
             if their_edge is None or own_edge is None:
                 continue
             weight = self._weight(theirs.degree)
-            terms.append((weight, theirs.centroid,
+            centroid = theirs.centroid
+            lag = (previous - theirs.stamp_ns) * 1e-9
+            if lag > 0.0:
+                centroid = rotate(centroid, omega * lag)
+            terms.append((weight, centroid,
                           agreed_edge(own_edge, their_edge, self.edges[theirs.agent_id].omega,
-                                      self.params.sample_time)))
-        state = self.centroid.step(terms, omega)
+                                      ts + lag if lag > 0.0 else ts)))
+        state = self.centroid.step(terms, omega, self._gap)
         # The update keeps sum_i z_i = 0 only while both ends of an edge use opposite vectors at
         # the same step; live, with messages late or reordered, they do not quite, and the error
         # piles up in the sum, which no robot sees. It is common to all robots and the iteration
@@ -305,9 +340,19 @@ class AgentEstimator:
         weight = self._weight
         flows = [(weight(theirs.degree), theirs.flow, own_msg.flow) for theirs, own_msg in pairs]
         z_norm2 = z_i[0] * z_i[0] + z_i[1] * z_i[1]
-        mean = self.consensus.step([fx, fy, torque_term, *self._raw, *state, z_norm2], flows)
-        self._centroid_mean = (mean[_CENTROID_AT], mean[_CENTROID_AT + 1])
+        mean = self.consensus.step([fx, fy, torque_term, *self._raw, *state, z_norm2], flows, self._gap)
+        self._filter_centroid_mean(mean[_CENTROID_AT], mean[_CENTROID_AT + 1])
         return mean
+
+    def _filter_centroid_mean(self, mx: float, my: float) -> None:
+        """The common offset, low-passed (see _MEAN_TIME), and the spread of what the filter
+        was fed around it: the filter's own error is about that spread times sqrt(a / 2)."""
+        a = min(1.0, self.params.sample_time * self._gap / _MEAN_TIME)
+        lx, ly = rotate(self._centroid_mean, self._omega * self.params.sample_time * self._gap)
+        dx, dy = mx - lx, my - ly
+        self._centroid_mean = (lx + a * dx, ly + a * dy)
+        self._mean_jitter2 += a * (dx * dx + dy * dy - self._mean_jitter2)
+        self.z_i_std = math.sqrt(0.5 * a * self._mean_jitter2)
 
     def _kinematics_settled(self, stamp: int, omega: float, z_i, live) -> bool:
         """Whether all our edge lengths have settled. From then on, our longest edge is our body
@@ -355,7 +400,7 @@ class AgentEstimator:
         load. One that speaks again is not taken back (the closed loop's team only shrinks)."""
         gone = self.departed
         for j in gone:
-            gone[j] = rotate(gone[j], omega * self.params.sample_time)
+            gone[j] = rotate(gone[j], omega * self.params.sample_time * self._gap)
         if self._centroid_since is None:
             return
         for j, msg in self._latest.items():      # one pass: this runs at every sample
@@ -382,7 +427,7 @@ class AgentEstimator:
             self._frame_set = True
             self._frame = measured
             return measured
-        fx, fy = rotate(self._frame, omega * self.params.sample_time)
+        fx, fy = rotate(self._frame, omega * self.params.sample_time * self._gap)
         weight = _FRAME_GAIN * min(1.0, (edge.speed / (_FRAME_SPEED * self.params.direction_threshold)) ** 2)
         fx += weight * (measured[0] - fx)
         fy += weight * (measured[1] - fy)
@@ -410,11 +455,11 @@ class AgentEstimator:
         rot = self.rotation
         own = self._own
         if rot is not None:
-            if paused:
+            if paused or self._gap > _BRIDGE_SAMPLES:
                 rot.gap()
             else:
                 held_force, held_torque = self._wrench_history[0]
-                rot.step(omega, frame, held_force, held_torque)
+                rot.step(omega, frame, held_force, held_torque, self._gap)
                 if rot.fit is not own.rotation_fit:
                     own.refresh_rotation(rot, p)
                     self._share(own)
@@ -426,10 +471,10 @@ class AgentEstimator:
                 self._share(own)
             return NAN2
         # Stage 11 on v_C of this sample (stage 10) and the net force held since the last one.
-        if paused:
+        if paused or self._gap > _BRIDGE_SAMPLES:
             self.mass.gap()
             return z_c
-        self.mass.step(self._com_velocity(omega, z_i, z_c, velocity), self._wrench_history[-2][0])
+        self.mass.step(self._com_velocity(omega, z_i, z_c, velocity), self._wrench_history[-2][0], self._gap)
         if self.mass.fit is not own.mass_fit:
             own.refresh_mass(self.mass, p)
             self._share(own)

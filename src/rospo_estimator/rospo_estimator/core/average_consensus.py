@@ -13,6 +13,8 @@ with m the newest sample both robots have a sum for (k-1 when nothing is late). 
 recursion when nothing is lost, but what robot j has sent is never lost: a missing or late
 message only delays its share. Taking both sums at the same sample matters: mixing X_j(k) with
 X_i(k-1) would be off by W_ij x_j, a third of the mean, at every step the timing stays skewed.
+For the same reason a robot whose input samples were lost adds its output once for each sample
+time it missed (held): its sums stay sums over sample times, comparable with its neighbours'.
 """
 
 
@@ -25,9 +27,10 @@ class AverageConsensus:
         self.value = [0.0] * dimension            # output of the last stage: the estimated mean
         self.flow = [0.0] * (dimension * order)   # running sums of every stage, sent to neighbours
 
-    def step(self, reference: list[float], neighbor_flows) -> list[float]:
+    def step(self, reference: list[float], neighbor_flows, samples: int = 1) -> list[float]:
         """reference: r_i(k); neighbor_flows: per live neighbour (W_ij, X_j, X_i) with both sums
-        of the same sample, or (W_ij, X_j) to pair X_j with this robot's latest sums."""
+        of the same sample, or (W_ij, X_j) to pair X_j with this robot's latest sums; `samples`
+        sample times since the last step (more where input samples were lost)."""
         dim = self.dimension
         own = self.flow
         pairs = [(f[0], f[1], f[2] if len(f) > 2 else own) for f in neighbor_flows]
@@ -54,6 +57,9 @@ class AverageConsensus:
                     value[d] = x
                     append(own[c] + x)
                     c += 1
+        if samples != 1:
+            x = flow
+            flow = [o + samples * (f - o) for o, f in zip(own, x)]
         self.value = value
         self.flow = flow
         return value

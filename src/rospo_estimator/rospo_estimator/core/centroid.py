@@ -22,14 +22,15 @@ class CentroidConsensus:
         self.rotate_with_rate = rotate_with_rate
         self.value: Vec = (0.0, 0.0)
 
-    def step(self, terms: list[tuple[float, Vec, Vec]], omega: float) -> Vec:
-        """terms: (W_ij, z_j from j's last message, agreed z_ij) for each neighbour heard."""
+    def step(self, terms: list[tuple[float, Vec, Vec]], omega: float, samples: int = 1) -> Vec:
+        """terms: (W_ij, z_j from j's last message, agreed z_ij) for each neighbour heard;
+        `samples` sample times since the last step (more where input samples were lost)."""
         zx, zy = self.value
         ax, ay = zx, zy
         for weight, (jx, jy), (ex, ey) in terms:
             ax += weight * (jx + ex - zx)
             ay += weight * (jy + ey - zy)
         if self.rotate_with_rate:
-            ax, ay = rotate((ax, ay), omega * self.ts)
+            ax, ay = rotate((ax, ay), omega * self.ts * samples)
         self.value = (ax, ay)
         return self.value

@@ -164,3 +164,9 @@ class Estimate:
     team_converged_age: int = 0
     # Robots known to be gone, with their z (world frame, this sample): {id: (x, y)}, or None.
     departed: dict | None = None
+    # Degradation, counted since the agent started (see LoadEstimate.msg).
+    missed_samples: int = 0
+    lost_messages: int = 0
+    late_messages: int = 0
+    stale_neighbors: int = 0
+    z_i_std: float = NAN

@@ -52,13 +52,15 @@ class LiveNetwork:
     """The live mode's semantics in one process, reproducibly: each message reaches each
     neighbour after a random delay of 0..max_delay samples or not at all, robots step in a
     random order, and each gets every message that arrived since its last step. Like a DDS
-    reader, a link never delivers an older message after a newer one."""
+    reader, a link never delivers an older message after a newer one. With input_loss, each
+    robot's input sample is lost with that probability (a bridge that fell behind, a dropped
+    mocap frame): that robot does not step at that sample."""
 
     def __init__(self, graph: Graph, params: EstimatorParams, seed: int = 0, max_delay: int = 2,
-                 loss: float = 0.0):
+                 loss: float = 0.0, input_loss: float = 0.0):
         import random
         self.rng = random.Random(seed)
-        self.graph, self.max_delay, self.loss = graph, max_delay, loss
+        self.graph, self.max_delay, self.loss, self.input_loss = graph, max_delay, loss, input_loss
         self.params = params
         self.agents = {a: AgentEstimator(a, graph.neighbors(a), params) for a in graph.agents}
         self._in_flight: list[tuple[int, int, int, ExchangeMessage]] = []   # (due, seq, to, message)
@@ -71,6 +73,9 @@ class LiveNetwork:
         self.rng.shuffle(order)
         estimates = {}
         for a in order:
+            if self.input_loss and self.rng.random() < self.input_loss:
+                estimates[a] = None
+                continue
             due = sorted(m for m in self._in_flight if m[0] <= self._k and m[2] == a)
             self._in_flight = [m for m in self._in_flight if not (m[0] <= self._k and m[2] == a)]
             inbox: dict[int, list[ExchangeMessage]] = {}

@@ -115,7 +115,12 @@ def estimate_from_msg(m):
                     friction=(float(m.friction[0]), float(m.friction[1])),
                     rotational_friction=(float(m.rotational_friction[0]), float(m.rotational_friction[1])),
                     z_norm2_sum=float(getattr(m, "z_norm2_sum", float("nan"))),
-                    team_converged_age=int(getattr(m, "team_converged_age", 0)))
+                    team_converged_age=int(getattr(m, "team_converged_age", 0)),
+                    missed_samples=int(getattr(m, "missed_samples", 0)),
+                    lost_messages=int(getattr(m, "lost_messages", 0)),
+                    late_messages=int(getattr(m, "late_messages", 0)),
+                    stale_neighbors=int(getattr(m, "stale_neighbors", 0)),
+                    z_i_std=float(getattr(m, "z_i_std", float("nan"))))
 
 
 def estimate_message(estimate):
@@ -136,5 +141,8 @@ def estimate_message(estimate):
                converged=estimate.converged, identified=estimate.identified,
                friction=np.array(estimate.friction, dtype=np.float64),
                rotational_friction=np.array(estimate.rotational_friction, dtype=np.float64),
-               z_norm2_sum=float(estimate.z_norm2_sum), team_converged_age=int(estimate.team_converged_age))
+               z_norm2_sum=float(estimate.z_norm2_sum), team_converged_age=int(estimate.team_converged_age),
+               missed_samples=int(estimate.missed_samples), lost_messages=int(estimate.lost_messages),
+               late_messages=int(estimate.late_messages), stale_neighbors=int(estimate.stale_neighbors),
+               z_i_std=float(estimate.z_i_std))
 

@@ -108,6 +108,11 @@ def estimate_to_ros(e: Estimate) -> LoadEstimate:
     msg.rotational_friction = list(e.rotational_friction)
     msg.z_norm2_sum = e.z_norm2_sum
     msg.team_converged_age = e.team_converged_age
+    msg.missed_samples = e.missed_samples
+    msg.lost_messages = e.lost_messages
+    msg.late_messages = e.late_messages
+    msg.stale_neighbors = e.stale_neighbors
+    msg.z_i_std = e.z_i_std
     return msg
 
 
