@@ -186,3 +186,30 @@ def test_a_restarted_robot_settles_again_under_live_timing():
     assert abs(e.omega - traj.omega[-1]) < 0.02
     assert abs(e.mass / sc.mass - 1) < 0.05 and abs(e.inertia / sc.inertia - 1) < 0.05
     assert np.hypot(*np.subtract(e.z_c, traj.z_c[-1])) < 0.02
+
+
+def test_a_robot_that_dies_leaves_the_others_holding_their_values():
+    """Robot 2 of the path 1-2-3-4 dies at 50 s; its actuator keeps pushing (the platform runs
+    on), so its frozen share in the totals would make any new fit wrong (J went 25 % off). The
+    team's fits pause and m and J hold; robot 1, now without a neighbour, has no rate and so
+    no body frame: it publishes no z_C and no z_i instead of a stale one."""
+    traj = simulated("rospo_noisy")
+    graph = Graph.build(range(1, 5), traj.scenario.edges)
+    net = NetworkRunner(graph, EstimatorParams(num_agents=4, sample_time=1 / traj.scenario.rate_hz))
+    ref = truth_reference(traj)
+    samples = agent_samples(traj)
+    death = int(50 * traj.scenario.rate_hz)
+    for k, sample in enumerate(samples):
+        if k == death:
+            net.kill(2)
+        row = net.step(sample)
+        if k < death + 100:
+            continue
+        for a in (1, 3, 4):
+            e = row[a]
+            assert abs(e.mass / ref.mass - 1) < 0.02 and abs(e.inertia / ref.inertia - 1) < 0.02, (k, a, e)
+            assert e.stale_neighbors == (0 if a == 4 else 1)
+            if a == 1:
+                assert np.isnan(e.z_c).all() and np.isnan(e.z_i).all() and np.isnan(e.omega)
+            else:
+                assert np.hypot(*(np.array(e.z_c) - ref.z_c[k])) < com_offset("rospo_noisy") / 3, (k, a)

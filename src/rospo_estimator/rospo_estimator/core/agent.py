@@ -222,6 +222,10 @@ class AgentEstimator:
         z_c = self._step_dynamics(stamp, omega, z_i, measurement.velocity, total_force, total_torque, live)
         held = self._com_held
         z_c_std = NAN if held is None else self._com_score(held[1], held[2])
+        if not rates:
+            # No edge with a neighbour still heard from: no rate, so the body frame is lost and
+            # z_C cannot be turned with the load (a robot whose only neighbour died).
+            z_c, z_c_std = NAN2, NAN
         inertia, inertia_std, mass, mass_std, converged = self._agreed(mean, z_c_std)
         converged = self._held(stamp, converged, inertia, mass)
         self._converged_age = self._converged_age + 1 if converged & _DYNAMICS == _DYNAMICS else 0
@@ -255,7 +259,8 @@ class AgentEstimator:
         estimate = Estimate(
             agent_id=self.agent_id, sample=k, stamp_ns=stamp,
             mass=mass, inertia=inertia,
-            z_i=z_i if self._centroid_since is not None and self.z_i_std <= self.params.publish_com_std else NAN2, z_c=z_c, omega=self.omega, v_c=v_c,
+            z_i=z_i if self._centroid_since is not None and self.z_i_std <= self.params.publish_com_std and rates
+            else NAN2, z_c=z_c, omega=self.omega, v_c=v_c,
             stages_ready=ready, rejected_samples=self.rejected_samples,
             rejected_messages=self.rejected_messages,
             mass_std=mass_std, inertia_std=inertia_std, z_c_std=z_c_std,
@@ -384,9 +389,12 @@ class AgentEstimator:
             if stamp - anchor[0] >= p.fit_delay * 1e9:
                 self._centroid_since = stamp
         else:
-            self._own_age += 1
+            # A neighbour gone silent (dead, cut off) is as good as unsettled: its share of the
+            # force and torque stays frozen in every robot's totals, so the fits must not take
+            # rows; they hold their values (a load's constants) until it speaks again.
+            self._own_age = 0 if len(live) < len(self.neighbors) else self._own_age + 1
             # Each neighbour still heard from, by its newest message: a late one only makes the
-            # count smaller; a silent one (dead) no longer holds the team back.
+            # count smaller.
             age = self._own_age
             for _, m in live:
                 if m.team_age + 1 < age:

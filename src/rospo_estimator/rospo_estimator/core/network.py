@@ -21,18 +21,28 @@ class NetworkRunner:
         self.params = params
         self.agents = {a: AgentEstimator(a, graph.neighbors(a), params) for a in graph.agents}
         self._outbox: dict[int, ExchangeMessage] = {}
+        self.dead: set[int] = set()
+
+    def kill(self, agent_id: int) -> None:
+        """Robot agent_id's estimator stops, as a killed process does: it steps and sends no more."""
+        self.dead.add(agent_id)
+        self._outbox.pop(agent_id, None)
 
     def restart(self, agent_id: int) -> None:
         """Robot agent_id starts again from nothing, as a process that was killed and started
         again does: everything it had estimated, and its running sums, are lost."""
         self.agents[agent_id] = AgentEstimator(agent_id, self.graph.neighbors(agent_id), self.params)
         self._outbox.pop(agent_id, None)
+        self.dead.discard(agent_id)
 
     def step(self, measurements: dict[int, Measurement]) -> dict[int, Estimate | None]:
         """Every robot handles its sample k; messages become visible to neighbours at k+1."""
         outbox = {}
         estimates = {}
         for a, agent in self.agents.items():
+            if a in self.dead:
+                estimates[a] = None
+                continue
             inbox = {j: self._outbox[j] for j in agent.neighbors if j in self._outbox}
             message, estimate = agent.step(measurements[a], inbox)
             outbox[a] = message
