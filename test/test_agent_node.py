@@ -18,7 +18,10 @@ while time.monotonic() < end and not (node.count_subscribers("/agent_2/force") a
     rclpy.spin_once(node, timeout_sec=0.1)
 for _ in range(5):
     rclpy.spin_once(node, timeout_sec=0.1)
+gap = range(40, 60) if len(sys.argv) > 2 and sys.argv[2] == "gap" else ()
 for k in range(int(sys.argv[1]) if len(sys.argv) > 1 else 50):
+    if k in gap:                           # lost on the way: never published
+        continue
     t, w = TwistStamped(), WrenchStamped()
     for m in (t, w):
         m.header.stamp.sec, m.header.stamp.nanosec, m.header.frame_id = 100, k * 10_000_000, "world"
@@ -30,7 +33,7 @@ for k in range(int(sys.argv[1]) if len(sys.argv) > 1 else 50):
     while time.monotonic() < due:
         rclpy.spin_once(node, timeout_sec=0.002)
 end = time.monotonic() + 10
-while time.monotonic() < end and len(exchanged) < 50:
+while time.monotonic() < end and len(exchanged) < (30 if gap else 50):
     rclpy.spin_once(node, timeout_sec=0.05)
 print("ESTIMATES", len(got), "EXCHANGED", len(exchanged), "REJECTED", max(e.rejected_samples for e in got), flush=True)
 '''
@@ -117,3 +120,27 @@ def test_ctrl_c_twice_ends_an_agent_quietly_with_exit_code_0():
     assert code == 0, out
     assert "Traceback" not in out and "KeyboardInterrupt" not in out and "Failed to publish" not in out, out
     assert "agent 3: 0 samples handled" in out, out          # its last line still reached the log
+
+
+def test_an_agent_says_once_a_second_while_inputs_are_lost_and_neighbours_silent():
+    """Samples 40-59 of 300 never arrive, neighbours 1 and 3 never speak: the agent counts the
+    missed samples in its estimates and logs them, once a second, not once per sample; and
+    when the inputs stop, it says that too."""
+    import sys
+    import time
+    agent = Process(agent_command("agent_id:=2", "neighbors:=[1,3]", "num_agents:=4", "sample_time:=0.01"),
+                    "agent-degraded")
+    feeder = Process([sys.executable, "-c", FEEDER, "300", "gap"], "feeder-gap")
+    try:
+        assert feeder.wait(timeout=90) == 0, feeder.output()
+        time.sleep(2.5)                      # inputs have stopped: the agent says so
+    finally:
+        feeder.stop()
+        agent.stop()
+    out = agent.output()
+    lines = [line for line in out.splitlines() if "degraded over the last" in line]
+    assert any("20 input samples missed, 1 input samples rejected" in line and "2 neighbour(s) silent" in line
+               for line in lines), out
+    assert 1 <= len(lines) <= 5, lines        # 3 s of inputs: a line a second, not one per sample
+    assert "agent 2: no input sample for" in out, out
+    assert "agent 2: 20 input samples missed, 0 neighbour messages lost, 0 late" in out, out

@@ -96,3 +96,22 @@ def test_message_checks(field, value):
     ok = ExchangeMessage(1, 0, 10, 1, (0.0, 0.0), (0.0, 0.0), math.nan, (2,), (math.nan, math.nan), (0.0,) * 33)
     assert ok.problem() is None
     assert dataclasses.replace(ok, **{field: value}).problem() is not None
+
+
+def test_degradation_is_reported_once_a_period_and_only_while_it_lasts():
+    from rospo_estimator.core.degradation import DegradationMonitor
+    from rospo_estimator.core.messages import Estimate
+    nan2 = (math.nan, math.nan)
+
+    def estimate(missed=0, lost=0, stale=0):
+        return Estimate(agent_id=3, sample=0, stamp_ns=1, mass=math.nan, inertia=math.nan, z_i=nan2, z_c=nan2,
+                        omega=math.nan, v_c=nan2, stages_ready=0, rejected_samples=0, rejected_messages=0,
+                        missed_samples=missed, lost_messages=lost, stale_neighbors=stale)
+
+    monitor = DegradationMonitor(3, period=1.0)
+    assert monitor.update(estimate(), 0.0) is None
+    assert monitor.update(estimate(missed=5), 0.5) is None            # within the period: quiet
+    line = monitor.update(estimate(missed=7, lost=2), 1.0)
+    assert line == "agent 3: degraded over the last 1.0 s: 7 input samples missed, 2 neighbour messages lost"
+    assert monitor.update(estimate(missed=7, lost=2), 2.0) is None     # nothing new: quiet again
+    assert "1 neighbour(s) silent" in monitor.update(estimate(missed=7, lost=2, stale=1), 3.0)

@@ -94,6 +94,7 @@ class AgentEstimator:
         self.rejected_samples = 0
         self.rejected_messages = 0
         self.missed_samples = 0               # input samples that never came (gaps in the stamps)
+        self._rejected_run = 0                # samples rejected since the last one handled
         self.lost_messages = 0                # neighbour messages that never came (gaps in their samples)
         self.late_messages = 0                # neighbour messages over a sample old on arrival
         self._gap = 1
@@ -189,6 +190,7 @@ class AgentEstimator:
         if measurement.problem() is not None or (self._last_stamp is not None
                                                  and measurement.stamp_ns <= self._last_stamp):
             self.rejected_samples += 1
+            self._rejected_run += 1
             if self._sent is None:      # stamp 0: "no data yet", never paired, never live
                 return self._message(k, 0, (0.0, 0.0)), None
             return self._sent.repeated(k), None
@@ -201,7 +203,8 @@ class AgentEstimator:
             # lost (live, a bridge that fell behind): what turns with the load turns that much
             # further, and the fits integrate over that time.
             self._gap = max(1, round((stamp - self._last_stamp) / self.ts_ns))
-            self.missed_samples += self._gap - 1
+            self.missed_samples += max(0, self._gap - 1 - self._rejected_run)   # rejected ones came
+        self._rejected_run = 0
         previous = self._last_stamp if self._last_stamp is not None else stamp
         self._last_stamp = stamp
         self._history.append((stamp, measurement.velocity))

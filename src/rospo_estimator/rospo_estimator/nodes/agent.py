@@ -14,6 +14,7 @@ then the control law on the estimates.
 """
 import dataclasses
 import math
+import time
 from collections import deque
 
 from geometry_msgs.msg import TwistStamped, WrenchStamped
@@ -26,6 +27,7 @@ from rospo_estimator.io import bags
 from rospo_estimator.nodes import qos
 from rospo_estimator.core.agent import AgentEstimator
 from rospo_estimator.core.control import AgentController, ControlParams, ReferenceFollower
+from rospo_estimator.core.degradation import DegradationMonitor
 from rospo_estimator.core.params import EstimatorParams
 from rospo_estimator.nodes.util import declare_estimator_params, parameter_from_args, required, run
 from rospo_estimator.nodes.convert import (estimate_to_ros, exchange_from_ros, exchange_to_ros, measurement,
@@ -92,6 +94,9 @@ class AgentNode(Node):
             self.reference = ReferenceFollower()
             self._command_pub = self.create_publisher(WrenchStamped, f"/agent_{agent_id}/force_command", pub_qos)
             self.create_subscription(TwistStamped, bags.REFERENCE, self._on_reference, in_qos)
+        self._monitor = DegradationMonitor(agent_id)
+        self._last_input: float | None = None         # monotonic time of the last input sample
+        self.create_timer(1.0, self._watch_inputs)
         ts = f"Ts {sample_time:g} s" if sample_time else f"Ts from the first {_INFER_SAMPLES} input stamps"
         self.get_logger().info(f"agent {agent_id}: neighbours {list(self.core.neighbors)} of {num_agents}, "
                                f"mode {self.mode}, {ts}" + (", control on" if self.controller else ""))
@@ -110,6 +115,7 @@ class AgentNode(Node):
             self._wrenches[stamp] = wrench
         if stamp in self._twists and stamp in self._wrenches:
             self._ready.append(measurement(self._twists.pop(stamp), self._wrenches.pop(stamp)))
+            self._last_input = time.monotonic()
             if self.mode == "live":    # halves that will never be completed
                 for table in (self._twists, self._wrenches):
                     for old in [s for s in table if s < stamp]:
@@ -169,6 +175,9 @@ class AgentNode(Node):
             self._exchange_pub.publish(exchange_to_ros(message))
             if estimate is not None:
                 self._estimate_pub.publish(estimate_to_ros(estimate))
+                line = self._monitor.update(estimate, time.monotonic())
+                if line:
+                    self.get_logger().warning(line)
             if self.controller is not None:
                 force = self.controller.command(estimate, sample.velocity, self.reference.value,
                                                 self.core.neighbor_states())
@@ -176,6 +185,15 @@ class AgentNode(Node):
                 stamp_header(command.header, sample.stamp_ns)
                 command.wrench.force.x, command.wrench.force.y = force
                 self._command_pub.publish(command)
+
+    def _watch_inputs(self) -> None:
+        """Once a second: say so while input samples have stopped coming (they had come)."""
+        if self._last_input is None:
+            return
+        quiet = time.monotonic() - self._last_input
+        if quiet > 1.0:
+            self.get_logger().warning(f"agent {self.agent_id}: no input sample for {quiet:.0f} s "
+                                      f"(/agent_{self.agent_id}/contact_twist and /force: is the bridge running?)")
 
     def _check_rate(self, stamp: int) -> None:
         """Say once if the inputs do not come every sample_time: lengths would scale wrongly."""
@@ -203,6 +221,9 @@ class AgentNode(Node):
                                                                        else "still exciting (not every robot converged)"))
         self.get_logger().info(f"agent {self.agent_id}: {c.sample} samples handled, {c.rejected_samples} "
                                f"rejected, {c.rejected_messages} neighbour messages rejected")
+        if c.missed_samples or c.lost_messages or c.late_messages:
+            self.get_logger().warning(f"agent {self.agent_id}: {c.missed_samples} input samples missed, "
+                                      f"{c.lost_messages} neighbour messages lost, {c.late_messages} late")
 
 
 def main(argv=None) -> None:
