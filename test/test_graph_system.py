@@ -1,6 +1,7 @@
 """The ROS graph across real processes over DDS on loopback: bridge, agents, player and recorder."""
 import dataclasses
 import json
+import math
 import shutil
 
 import numpy as np
@@ -124,6 +125,7 @@ class FaultRun:
         run = rospo("play", bag, "--platform", platform, "--graph", graph, "--out", tmp_path / "run", *fault,
                     "--no-plots")
         assert run.returncode == 0, run.stderr[-3000:]
+        self.stderr = run.stderr
         self.estimates = read_estimates(tmp_path / "run" / "estimates")
         self.t0 = min(e.stamp_ns for rows in self.estimates.values() for e in rows)
         truth = np.load(exp / "truth.npz")
@@ -149,6 +151,14 @@ def test_a_killed_agent_does_not_stop_the_others_in_a_live_run(tmp_path):
     metrics = json.loads((tmp_path / "run" / "metrics.json").read_text())
     assert metrics["mode"] == "live"
     assert metrics["live"]["per_agent"]["1"]["fraction_processed"] > 0.9
+    # play says who fell behind: agent 2 (killed) estimated only the first 5 s of 14
+    warning = [line for line in run.stderr.splitlines() if line.startswith("rospo: warning: fell behind")]
+    assert len(warning) == 1 and "agent 2 " in warning[0], run.stderr[-2000:]
+    # the others found it silent, and said so while it lasted, not once per sample
+    for a in (1, 3):
+        log = (tmp_path / "run" / "logs" / f"agent_{a}.log").read_text()
+        said = [line for line in log.splitlines() if "1 neighbour(s) silent" in line]
+        assert 3 <= len(said) <= 12, (a, said)
 
 
 def test_a_restarted_agent_rejoins_a_live_run_and_nobody_else_restarts(tmp_path):
@@ -251,3 +261,21 @@ def test_play_refuses_to_start_a_second_bridge(tmp_path):
     alone = rospo("play", bag, "--platform", platform, "--graph", graph, "--out", tmp_path / "run2", "--lockstep",
                   "--use-running-bridge", "--bridge-check", "1")
     assert alone.returncode != 0 and "no node publishes /agent_<i>/force" in alone.stderr, alone.stderr
+
+
+def test_behind_warning_names_the_agents_that_fell_behind():
+    from rospo_estimator.cli.ros import behind_warning
+    from rospo_estimator.core.messages import Estimate
+    nan2 = (math.nan, math.nan)
+
+    def last(missed, lost):
+        return [Estimate(agent_id=1, sample=0, stamp_ns=1, mass=math.nan, inertia=math.nan, z_i=nan2, z_c=nan2,
+                         omega=math.nan, v_c=nan2, stages_ready=0, rejected_samples=0, rejected_messages=0,
+                         missed_samples=missed, lost_messages=lost)]
+
+    live = {"per_agent": {"1": {"fraction_processed": 1.0}, "2": {"fraction_processed": 0.855}}}
+    assert behind_warning(live, {1: last(0, 0), 2: last(0, 0)}).startswith(
+        "rospo: warning: fell behind: agent 2 85.5 % (0 inputs missed, 0 messages lost)")
+    assert "agent 1 100.0 % (3 inputs missed" in behind_warning(live, {1: last(3, 0), 2: last(0, 0)})
+    live["per_agent"]["2"]["fraction_processed"] = 0.995
+    assert behind_warning(live, {1: last(0, 0), 2: last(0, 0)}) is None

@@ -31,6 +31,23 @@ def live_figures(stats, agents, stamps) -> dict:
             "latency_p99_ms": 1e3 * _percentile(latencies, 99)}
 
 
+def behind_warning(live: dict, estimates: dict) -> str | None:
+    """One line naming the agents that fell behind in a run: fewer than 99 % of the samples
+    estimated, or input samples or neighbour messages lost on the way (their last counts)."""
+    parts = []
+    for a, figures in sorted(live["per_agent"].items(), key=lambda item: int(item[0])):
+        fraction = figures["fraction_processed"]
+        last = estimates.get(int(a), [])[-1:]
+        missed = last[0].missed_samples if last else 0
+        lost = last[0].lost_messages if last else 0
+        if fraction < 0.99 or missed or lost:
+            parts.append(f"agent {a} {100 * fraction:.1f} % ({missed} inputs missed, {lost} messages lost)")
+    if not parts:
+        return None
+    return ("rospo: warning: fell behind: " + "; ".join(parts)
+            + " (see their logs; while inputs are lost the fits bridge short gaps and pause on long ones)")
+
+
 def _running_bridges(agents, wait: float) -> list[str]:
     """The /agent_<i>/force topics that something already publishes (a bridge of another run),
     after `wait` s of discovery."""
@@ -144,6 +161,9 @@ def play(bag, platform_path, graph_path, out, lockstep: bool, rate: float, args,
     print(f"rospo: {mode}, {stats.samples_sent} samples in {stats.wall_s:.1f} s "
           f"({extra['samples_per_s']:.0f}/s); sample-to-estimate latency median "
           f"{live['latency_median_ms']:.1f} ms, p99 {live['latency_p99_ms']:.1f} ms; results in {out}")
+    warning = behind_warning(live, estimates)
+    if warning:
+        print(warning, file=sys.stderr)
     return metrics
 
 
