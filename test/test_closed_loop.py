@@ -4,7 +4,6 @@ import json
 import math
 import re
 import socket
-import sys
 import time
 
 import numpy as np

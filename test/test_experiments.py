@@ -95,3 +95,39 @@ def test_evaluation_without_truth_uses_the_motion_capture_references(tmp_path):
         assert m["v_c"]["rms_error_last_third"] < 0.02
         assert m["mass"]["final_error"] is None or m["mass"]["final_error"] < 0.05   # starts near 30 s
     assert metrics["reference"] == {"mass": 5.35, "inertia": 0.6156}                 # from the platform file
+
+
+PEAK_RSS = r'''
+import resource, subprocess, sys
+subprocess.run(sys.argv[1:], check=True, capture_output=True)
+print(resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss)
+'''
+
+
+def test_offline_and_evaluate_memory_stays_flat_in_the_bags_length(tmp_path):
+    """A bag four times longer takes hardly more memory: the bag streams through, estimates go
+    to disk as they come, scores are summed sample by sample. (Before, the whole bag and every
+    estimate were held: 96 MB for 90 s, 547 MB for 15 min.) evaluate of the run gives the same
+    metrics as the run itself."""
+    import subprocess
+    import sys
+    peaks = {}
+    for seconds in (60.0, 240.0):
+        exp = experiment("rospo_noisy", seconds)
+        out = tmp_path / f"run{seconds:g}"
+        command = [sys.executable, "-m", "rospo_estimator.cli", "offline", str(exp / "bag"),
+                   "--platform", str(exp / "platform.yaml"), "--graph", str(exp / "graph.yaml"),
+                   "--out", str(out), "--no-plots"]
+        got = subprocess.run([sys.executable, "-c", PEAK_RSS, *command], capture_output=True, text=True,
+                             timeout=600)
+        assert got.returncode == 0, got.stderr[-2000:]
+        peaks[seconds] = int(got.stdout.split()[-1]) / 1024          # MB
+        metrics = json.loads((out / "metrics.json").read_text())
+        assert metrics["samples"] == int(seconds * 100) + 1
+    assert peaks[240.0] - peaks[60.0] < 12.0, peaks        # 18 000 more samples x 4 agents
+    again = rospo("evaluate", exp / "bag", "--platform", exp / "platform.yaml", "--graph", exp / "graph.yaml",
+                  out, "--out", tmp_path / "again", "--no-plots")
+    assert again.returncode == 0, again.stderr
+    first = json.loads((out / "metrics.json").read_text())
+    second = json.loads((tmp_path / "again" / "metrics.json").read_text())
+    assert first["agents"] == second["agents"] and first["spread"] == second["spread"]

@@ -269,9 +269,9 @@ def test_behind_warning_names_the_agents_that_fell_behind():
     nan2 = (math.nan, math.nan)
 
     def last(missed, lost):
-        return [Estimate(agent_id=1, sample=0, stamp_ns=1, mass=math.nan, inertia=math.nan, z_i=nan2, z_c=nan2,
-                         omega=math.nan, v_c=nan2, stages_ready=0, rejected_samples=0, rejected_messages=0,
-                         missed_samples=missed, lost_messages=lost)]
+        return Estimate(agent_id=1, sample=0, stamp_ns=1, mass=math.nan, inertia=math.nan, z_i=nan2, z_c=nan2,
+                        omega=math.nan, v_c=nan2, stages_ready=0, rejected_samples=0, rejected_messages=0,
+                        missed_samples=missed, lost_messages=lost)
 
     live = {"per_agent": {"1": {"fraction_processed": 1.0}, "2": {"fraction_processed": 0.855}}}
     assert behind_warning(live, {1: last(0, 0), 2: last(0, 0)}).startswith(

@@ -52,7 +52,6 @@ class _Recorder:
     """Every recorded topic, serialized, with its receive time; estimates decoded too."""
 
     def __init__(self, node, topics: dict[str, str]):
-        from rospo_estimator.nodes import qos
         from rospo_estimator.nodes.player import message_class
         self.messages: list[tuple[str, str, int, bytes]] = []
         self.com_twists = 0

@@ -1,5 +1,6 @@
 """What the commands share: one-line failures, the checked set-up of an experiment, the
 reference it is scored against, the estimator parameters."""
+import math
 import sys
 from pathlib import Path
 from typing import NoReturn
@@ -58,6 +59,30 @@ def reference_for(bag, exp, platform, agents, truth=None):
             _fail(str(exc))
     return (mocap_reference(exp, platform.reference_mass, platform.reference_inertia, agents),
             "motion-capture poses and platform file (thesis 3.4)")
+
+
+def reference_stream(bag, platform, agents, truth=None):
+    """What each sample is scored against, one row at a time: (row of an ExperimentSample,
+    m, J, a description). The simulator's truth beside the bag if there is one, else the motion
+    capture and the platform file (thesis 3.4)."""
+    from rospo_estimator.cli.report import TruthJoin, mocap_row
+    path = truth_path(bag, truth)
+    if path is not None:
+        join = TruthJoin(path, agents)
+        return (lambda sample: join.at(sample.stamp_ns)), join.mass, join.inertia, f"simulator truth {path}"
+    mass = math.nan if platform.reference_mass is None else platform.reference_mass
+    inertia = math.nan if platform.reference_inertia is None else platform.reference_inertia
+    return ((lambda sample: mocap_row(sample, agents)), mass, inertia,
+            "motion-capture poses and platform file (thesis 3.4)")
+
+
+def experiment_timing(bag, platform):
+    """(samples in the bag, sample time s), from its metadata and first stamps."""
+    from rospo_estimator.io.experiment import ExperimentError, grid_count, sample_time
+    try:
+        return grid_count(bag, platform), sample_time(bag, platform)
+    except ExperimentError as exc:
+        _fail(str(exc))
 
 
 def estimator_params(args, num_agents: int, sample_time: float):

@@ -3,7 +3,7 @@ import argparse
 import time
 from pathlib import Path
 
-from rospo_estimator.cli.common import _fail, _sample_time, estimator_params, load_setup, reference_for, truth_path
+from rospo_estimator.cli.common import _fail, estimator_params, experiment_timing, load_setup, reference_stream
 
 
 def cmd_simulate(args) -> None:
@@ -28,47 +28,75 @@ def cmd_simulate(args) -> None:
 
 
 def cmd_offline(args) -> None:
-    """The in-process network runner on a bag: the reference the ROS graph is checked against."""
+    """The in-process network runner on a bag: the reference the ROS graph is checked against.
+    The bag streams through, estimates go to disk as they come and the scores are summed up
+    sample by sample: memory stays flat in the bag's length."""
     from rospo_estimator.core.network import NetworkRunner
-    from rospo_estimator.io.experiment import read_experiment
-    from rospo_estimator.cli.report import evaluate, summary_table, write_estimates
+    from rospo_estimator.io import bags
+    from rospo_estimator.io.experiment import iter_experiment
+    from rospo_estimator.cli.report import summary_table, write_run
+    from rospo_estimator.scoring import RunScorer
     platform, graph = load_setup(args.bag, args.platform, args.graph)
-    truth_path(args.bag, args.truth)
-    exp = read_experiment(args.bag, platform, graph)
-    params = estimator_params(args, len(graph.agents), _sample_time(exp.stamps_ns))
-    net = NetworkRunner(graph, params)
-    start = time.perf_counter()
-    per_agent = {a: [] for a in graph.agents}
-    for sample in exp.samples:
-        for a, est in net.step(sample).items():
-            per_agent[a].append(est)
-    elapsed = time.perf_counter() - start
+    total, ts = experiment_timing(args.bag, platform)
+    params = estimator_params(args, len(graph.agents), ts)
+    reference, mass, inertia, source = reference_stream(args.bag, platform, graph.agents, args.truth)
     out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
     if (out / "estimates").exists():
         _fail(f"{out / 'estimates'} exists already; choose another --out")
-    write_estimates(out / "estimates", {a: [e for e in es if e is not None] for a, es in per_agent.items()})
-    ref, source = reference_for(args.bag, exp, platform, graph.agents, args.truth)
-    metrics = evaluate(per_agent, ref, out, extra={"mode": "offline", "reference_source": source,
-                                                   "wall_time_s": elapsed}, plots=not args.no_plots)
+    out.mkdir(parents=True, exist_ok=True)
+    net = NetworkRunner(graph, params)
+    scorer = RunScorer(graph.agents, total, mass, inertia)
+    elapsed = 0.0                                # in the estimator only, as before streaming
+    t0 = None
+    try:
+        with bags.BagWriter(out / "estimates", compress=True) as writer:
+            for sample in iter_experiment(args.bag, platform, graph):
+                start = time.perf_counter()
+                estimates = net.step(sample.measurements)
+                elapsed += time.perf_counter() - start
+                for a in sorted(estimates):
+                    if estimates[a] is not None:
+                        writer.write(f"/agent_{a}/estimate", bags.LOAD_ESTIMATE,
+                                     bags.estimate_message(estimates[a]), sample.stamp_ns)
+                t0 = sample.stamp_ns if t0 is None else t0
+                scorer.add((sample.stamp_ns - t0) * 1e-9, estimates, reference(sample))
+    except ValueError as exc:                # truth stamps that do not cover the bag's
+        _fail(str(exc))
+    metrics = write_run(scorer, out, extra={"mode": "offline", "reference_source": source, "wall_time_s": elapsed},
+                        plots=not args.no_plots)
     print(summary_table(metrics))
-    print(f"rospo: {len(exp.samples)} samples x {len(graph.agents)} agents in {elapsed:.1f} s; "
+    print(f"rospo: {scorer.count} samples x {len(graph.agents)} agents in {elapsed:.1f} s; "
           f"estimates, metrics.json and plots in {out}")
 
 
 def cmd_evaluate(args) -> None:
-    from rospo_estimator.io.experiment import read_experiment
-    from rospo_estimator.cli.report import align, evaluate, read_estimates, summary_table
+    from rospo_estimator.io import bags
+    from rospo_estimator.io.experiment import iter_experiment
+    from rospo_estimator.cli.report import StreamAligner, estimate_streams, summary_table, write_run
+    from rospo_estimator.scoring import RunScorer
     platform, graph = load_setup(args.bag, args.platform, args.graph)
-    exp = read_experiment(args.bag, platform, graph)
+    total, _ = experiment_timing(args.bag, platform)
     run = Path(args.run)
-    estimates = read_estimates(run / "estimates" if (run / "estimates").exists() else run)
-    if sorted(estimates) != sorted(graph.agents):
-        _fail(f"{run}: estimates of agents {sorted(estimates)}, graph has {list(graph.agents)}")
-    per_agent = {a: align(estimates[a], exp.stamps_ns) for a in graph.agents}
-    ref, source = reference_for(args.bag, exp, platform, graph.agents, args.truth)
+    path = run / "estimates" if (run / "estimates").exists() else run
+    try:
+        found = sorted(int(t.split("/")[1].removeprefix("agent_")) for t in bags.bag_topics(path)
+                       if t.startswith("/agent_") and t.endswith("/estimate"))
+    except Exception as exc:                       # rosbags raises several types
+        _fail(f"{path}: not a readable run ({exc})")
+    if found != sorted(graph.agents):
+        _fail(f"{run}: estimates of agents {found}, graph has {list(graph.agents)}")
+    reference, mass, inertia, source = reference_stream(args.bag, platform, graph.agents, args.truth)
+    aligner = StreamAligner(estimate_streams(path, graph.agents))
+    scorer = RunScorer(graph.agents, total, mass, inertia)
+    t0 = None
+    try:
+        for sample in iter_experiment(args.bag, platform, graph):
+            t0 = sample.stamp_ns if t0 is None else t0
+            scorer.add((sample.stamp_ns - t0) * 1e-9, aligner.at(sample.stamp_ns), reference(sample))
+    except ValueError as exc:
+        _fail(str(exc))
     out = Path(args.out) if args.out else run
-    metrics = evaluate(per_agent, ref, out, extra={"reference_source": source}, plots=not args.no_plots)
+    metrics = write_run(scorer, out, extra={"reference_source": source}, plots=not args.no_plots)
     print(summary_table(metrics))
     print(f"rospo: metrics.json and plots in {out}")
 

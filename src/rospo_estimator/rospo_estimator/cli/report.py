@@ -1,6 +1,7 @@
 """metrics.json and plots of a run: estimates per agent against the truth or the references of thesis 3.4."""
 import json
 import math
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -9,6 +10,7 @@ from rospo_estimator.io import bags
 from rospo_estimator.core.messages import Estimate
 from rospo_estimator.evaluation import Reference, agent_metrics, estimate_arrays, spread
 from rospo_estimator.io.experiment import Experiment
+from rospo_estimator.scoring import ReferenceRow, RunScorer
 
 QUANTITIES = ("mass", "inertia", "z_c", "z_i", "omega", "v_c")
 
@@ -21,16 +23,19 @@ class TruthError(ValueError):
 
 
 def check_truth_file(path) -> None:
-    """One-line errors for a truth.npz of another format, before any run starts."""
+    """One-line errors for a truth.npz of another format, before any run starts (from the
+    arrays' headers: nothing is loaded)."""
+    from rospo_estimator.io import truth as truth_io
     try:
-        with np.load(path) as truth:
-            missing = [k for k in TRUTH_KEYS if k not in truth.files]
-            if missing:
-                raise TruthError(f"{path}: not a rospo truth file (lacks {', '.join(missing)})")
-            n = len(truth["stamps_ns"])
-            if truth["z_i"].ndim != 3 or truth["z_i"].shape[0] != n or truth["z_c"].shape != (n, 2):
-                raise TruthError(f"{path}: not a rospo truth file (z_i must be (N, n, 2) and z_c (N, 2), "
-                                 f"N = {n} stamps)")
+        shapes = truth_io.shapes(path)
+        missing = [k for k in TRUTH_KEYS if k not in shapes]
+        if missing:
+            raise TruthError(f"{path}: not a rospo truth file (lacks {', '.join(missing)})")
+        n = shapes["stamps_ns"][0] if shapes["stamps_ns"] else 0
+        if (len(shapes["z_i"]) != 3 or shapes["z_i"][0] != n or shapes["z_c"] != (n, 2) or shapes["v_c"] != (n, 2)
+                or shapes["omega"] != (n,)):
+            raise TruthError(f"{path}: not a rospo truth file (z_i must be (N, n, 2), z_c and v_c (N, 2), "
+                             f"omega (N,), N = {n} stamps)")
     except TruthError:
         raise
     except Exception as exc:                 # not an npz at all, truncated, pickled objects ...
@@ -58,6 +63,79 @@ def mocap_reference(exp: Experiment, mass: float | None, inertia: float | None, 
                      z_c=centroid - exp.platform_position,
                      z_i={a: exp.turret_positions[:, a - 1] - centroid for a in agents},
                      omega=exp.platform_twist[:, 2], v_c=exp.platform_twist[:, :2])
+
+
+class TruthJoin:
+    """truth.npz rows at the experiment's stamps, streamed (the truth may hold more stamps)."""
+
+    def __init__(self, path, agents):
+        from rospo_estimator.io import truth as truth_io
+        self.path, self.agents = path, list(agents)
+        self._rows = truth_io.rows(path)
+        self._row = next(self._rows, None)
+        consts = truth_io.scalars(path)
+        self.mass, self.inertia = consts["mass"], consts["inertia"]
+
+    def at(self, stamp: int) -> ReferenceRow:
+        while self._row is not None and self._row[0] < stamp:
+            self._row = next(self._rows, None)
+        if self._row is None or self._row[0] != stamp:
+            raise ValueError(f"{self.path}: truth stamps do not cover the experiment's stamps")
+        _, v_c, omega, z_i, z_c = self._row
+        return ReferenceRow(z_c=(float(z_c[0]), float(z_c[1])),
+                            z_i={a: (float(z_i[a - 1, 0]), float(z_i[a - 1, 1])) for a in self.agents},
+                            omega=omega, v_c=(float(v_c[0]), float(v_c[1])))
+
+
+def mocap_row(sample, agents) -> ReferenceRow:
+    """Thesis 3.4 for one sample: z_i and z_C from the motion-capture poses, omega and v_C
+    from the platform twist (mocap_reference, one row)."""
+    positions = np.array(sample.turret_positions)
+    centroid = positions.mean(axis=0)
+    px, py = sample.platform_position
+    vx, vy, omega = sample.platform_twist
+    return ReferenceRow(z_c=(float(centroid[0] - px), float(centroid[1] - py)),
+                        z_i={a: (float(positions[a - 1, 0] - centroid[0]), float(positions[a - 1, 1] - centroid[1]))
+                             for a in agents},
+                        omega=omega, v_c=(vx, vy))
+
+
+def estimate_streams(path, agents) -> dict[int, Iterator[Estimate]]:
+    """Each agent's estimates from a run's bag, in stamp order, one reader per agent."""
+    return {a: (bags.estimate_from_msg(m) for _, _, m in bags.read_messages(path, {f"/agent_{a}/estimate"}))
+            for a in agents}
+
+
+class StreamAligner:
+    """Per sample stamp, each agent's estimate of that stamp (None if it published none)."""
+
+    def __init__(self, streams: dict[int, Iterator[Estimate]]):
+        self.streams = streams
+        self.heads = {a: next(it, None) for a, it in streams.items()}
+
+    def at(self, stamp: int) -> dict[int, Estimate | None]:
+        out = {}
+        for a, it in self.streams.items():
+            head = self.heads[a]
+            while head is not None and head.stamp_ns < stamp:
+                head = next(it, None)
+            self.heads[a] = head
+            out[a] = head if head is not None and head.stamp_ns == stamp else None
+        return out
+
+
+def write_run(scorer: RunScorer, out_dir, extra=None, plots=True) -> dict:
+    """metrics.json (and plots) of a scored run."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    metrics = scorer.metrics()
+    if extra:
+        metrics.update(extra)
+    (out / "metrics.json").write_text(json.dumps(_clean(metrics), indent=2) + "\n")
+    if plots:
+        columns, ref = scorer.plot_data()
+        _plots(columns, ref, out)
+    return metrics
 
 
 def align(estimates: list[Estimate], stamps_ns: np.ndarray) -> list[Estimate | None]:

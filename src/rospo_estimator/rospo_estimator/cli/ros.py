@@ -1,45 +1,40 @@
 """The commands of scripts/rospo that run the ROS graph: play, demo, topics, echo."""
-import math
 import sys
 import threading
 import time
 from pathlib import Path
 
-import numpy as np
-
-from rospo_estimator.cli.common import _fail, _sample_time, estimator_params, load_setup, reference_for, truth_path
+from rospo_estimator.cli.common import (_fail, estimator_params, experiment_timing, load_setup, reference_stream,
+                                        truth_path)
 
 ROOT = Path(__file__).resolve()
 BUNDLED = "rospo_noisy"
 
 
-def _percentile(values, q):
-    return float(np.percentile(values, q)) if len(values) else math.nan
-
-
-def live_figures(stats, agents, stamps) -> dict:
+def live_figures(stats, agents, samples: int) -> dict:
+    """Per agent: the fraction of the bag's samples it estimated, and sample-to-estimate latency."""
+    from rospo_estimator.histogram import LogHistogram
     per_agent = {}
-    latencies = []
+    everyone = LogHistogram()
     for a in agents:
-        got = [stats.received_at[(a, s)] - stats.sent_at[s] for s in stamps
-               if (a, s) in stats.received_at and s in stats.sent_at]
-        per_agent[str(a)] = {"fraction_processed": len(got) / max(1, len(stamps)),
-                             "latency_median_ms": 1e3 * _percentile(got, 50),
-                             "latency_p99_ms": 1e3 * _percentile(got, 99)}
-        latencies += got
-    return {"per_agent": per_agent, "latency_median_ms": 1e3 * _percentile(latencies, 50),
-            "latency_p99_ms": 1e3 * _percentile(latencies, 99)}
+        hist = stats.latency[a]
+        per_agent[str(a)] = {"fraction_processed": stats.processed[a] / max(1, samples),
+                             "latency_median_ms": 1e3 * hist.percentile(50),
+                             "latency_p99_ms": 1e3 * hist.percentile(99)}
+        everyone.merge(hist)
+    return {"per_agent": per_agent, "latency_median_ms": 1e3 * everyone.percentile(50),
+            "latency_p99_ms": 1e3 * everyone.percentile(99)}
 
 
-def behind_warning(live: dict, estimates: dict) -> str | None:
+def behind_warning(live: dict, last_estimates: dict) -> str | None:
     """One line naming the agents that fell behind in a run: fewer than 99 % of the samples
     estimated, or input samples or neighbour messages lost on the way (their last counts)."""
     parts = []
     for a, figures in sorted(live["per_agent"].items(), key=lambda item: int(item[0])):
         fraction = figures["fraction_processed"]
-        last = estimates.get(int(a), [])[-1:]
-        missed = last[0].missed_samples if last else 0
-        lost = last[0].lost_messages if last else 0
+        last = last_estimates.get(int(a))
+        missed = last.missed_samples if last else 0
+        lost = last.lost_messages if last else 0
         if fraction < 0.99 or missed or lost:
             parts.append(f"agent {a} {100 * fraction:.1f} % ({missed} inputs missed, {lost} messages lost)")
     if not parts:
@@ -73,9 +68,10 @@ def play(bag, platform_path, graph_path, out, lockstep: bool, rate: float, args,
 
     from rospo_estimator.io import bags
     from rospo_estimator.nodes import player as player_mod
-    from rospo_estimator.io.experiment import read_experiment
+    from rospo_estimator.io.experiment import iter_experiment
     from rospo_estimator.io.params import parse_overrides
-    from rospo_estimator.cli.report import align, evaluate, summary_table, write_estimates
+    from rospo_estimator.cli.report import StreamAligner, estimate_streams, summary_table, write_run
+    from rospo_estimator.scoring import RunScorer
 
     platform, graph = load_setup(bag, platform_path, graph_path)
     truth_path(bag, getattr(args, "truth", None))           # a wrong truth file fails now, not after the run
@@ -84,8 +80,7 @@ def play(bag, platform_path, graph_path, out, lockstep: bool, rate: float, args,
     out = Path(out)
     if (out / "estimates").exists():
         _fail(f"{out / 'estimates'} exists already; choose another --out")
-    exp = read_experiment(bag, platform, graph)
-    ts = _sample_time(exp.stamps_ns)
+    total, ts = experiment_timing(bag, platform)         # from the metadata and the first stamps: no waiting
     estimator_params(args, len(graph.agents), ts)          # refuse bad parameters before starting
     mode = "lockstep" if lockstep else "live"
     specs = node_specs(graph, Path(platform_path).resolve(), mode, ts,
@@ -116,7 +111,8 @@ def play(bag, platform_path, graph_path, out, lockstep: bool, rate: float, args,
     timers = []
     try:
         grid = bags.turret_twist(platform.turrets[0])
-        node = player_mod.Player(bag, graph.agents, grid, mode, rate, record_all=record_all)
+        node = player_mod.Player(bag, graph.agents, grid, mode, rate, record_all=record_all,
+                                 estimates_path=out / "estimates")
         expected = {t: 1 for t in (bags.JOINT_STATES, bags.PLATFORM_POSE,
                                    *[bags.turret_twist(t) for t in platform.turrets])}
         for a in graph.agents:
@@ -135,7 +131,7 @@ def play(bag, platform_path, graph_path, out, lockstep: bool, rate: float, args,
         except RuntimeError as exc:           # the graph did not come up, or a node died
             _fail(f"{exc} (node logs in {out / 'logs'})")
         cpu1, elapsed = launched.cpu_seconds(), time.monotonic() - t0
-        estimates, recorded = node.estimates, node.recorded
+        last_estimates, recorded = node.last_estimate, node.recorded
     finally:
         for timer in timers:
             timer.cancel()
@@ -145,23 +141,31 @@ def play(bag, platform_path, graph_path, out, lockstep: bool, rate: float, args,
             node.destroy_node()
         player_mod.shutdown()
         launched.stop()
-    write_estimates(out / "estimates", estimates)
     if record_all:
         _write_raw(out / "all_topics", recorded)
-    per_agent = {a: align(estimates[a], exp.stamps_ns) for a in graph.agents}
-    ref, source = reference_for(bag, exp, platform, graph.agents, getattr(args, "truth", None))
+    # Scored after the run, streaming the bag and the estimates written during it side by side.
+    reference, mass, inertia, source = reference_stream(bag, platform, graph.agents, getattr(args, "truth", None))
+    aligner = StreamAligner(estimate_streams(out / "estimates", graph.agents))
+    scorer = RunScorer(graph.agents, total, mass, inertia)
+    first = None
+    try:
+        for sample in iter_experiment(bag, platform, graph):
+            first = sample.stamp_ns if first is None else first
+            scorer.add((sample.stamp_ns - first) * 1e-9, aligner.at(sample.stamp_ns), reference(sample))
+    except ValueError as exc:
+        _fail(str(exc))
     cpu = {name: (cpu1.get(name, 0.0) - cpu0.get(name, 0.0)) / elapsed for name in cpu1}
     extra = {"mode": mode, "rate": rate, "reference_source": source, "samples_sent": stats.samples_sent,
              "wall_time_s": stats.wall_s, "samples_per_s": stats.samples_sent / max(1e-9, stats.wall_s),
              "cpu_fraction_per_process": cpu, "pacing_stalls": stats.stalls,
-             "live": live_figures(stats, graph.agents, [int(s) for s in exp.stamps_ns])}
-    metrics = evaluate(per_agent, ref, out, extra=extra, plots=not getattr(args, "no_plots", False))
+             "live": live_figures(stats, graph.agents, total)}
+    metrics = write_run(scorer, out, extra=extra, plots=not getattr(args, "no_plots", False))
     print(summary_table(metrics))
     live = extra["live"]
     print(f"rospo: {mode}, {stats.samples_sent} samples in {stats.wall_s:.1f} s "
           f"({extra['samples_per_s']:.0f}/s); sample-to-estimate latency median "
           f"{live['latency_median_ms']:.1f} ms, p99 {live['latency_p99_ms']:.1f} ms; results in {out}")
-    warning = behind_warning(live, estimates)
+    warning = behind_warning(live, last_estimates)
     if warning:
         print(warning, file=sys.stderr)
     return metrics

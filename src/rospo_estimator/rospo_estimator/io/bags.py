@@ -89,6 +89,14 @@ class BagWriter:
             self._connections[topic] = conn
         self._writer.write(conn, time_ns, bytes(self.store.serialize_cdr(message, msgtype)))
 
+    def write_raw(self, topic: str, msgtype: str, raw: bytes, time_ns: int) -> None:
+        """A message already in CDR (as rclpy receives it with raw=True)."""
+        conn = self._connections.get(topic)
+        if conn is None:
+            conn = self._writer.add_connection(topic, msgtype, typestore=self.store)
+            self._connections[topic] = conn
+        self._writer.write(conn, time_ns, raw)
+
 
 def read_messages(path, topics=None) -> Iterator[tuple[str, int, object]]:
     """(topic, bag time ns, message) in bag order."""
@@ -97,6 +105,15 @@ def read_messages(path, topics=None) -> Iterator[tuple[str, int, object]]:
         conns = [c for c in reader.connections if topics is None or c.topic in topics]
         for conn, t, raw in reader.messages(connections=conns):
             yield conn.topic, t, store.deserialize_cdr(raw, conn.msgtype)
+
+
+def message_counts(path) -> dict[str, int]:
+    """Messages per topic, from the bag's metadata."""
+    with Reader(Path(path)) as reader:
+        counts: dict[str, int] = {}
+        for c in reader.connections:
+            counts[c.topic] = counts.get(c.topic, 0) + c.msgcount
+        return counts
 
 
 def bag_topics(path) -> dict[str, str]:

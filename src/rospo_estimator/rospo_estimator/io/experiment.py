@@ -4,6 +4,8 @@ Reading resamples every stream onto the stamps of the first turret's twist, each
 the newest value of every other stream at or before that stamp, as the bridge does live.
 """
 import math
+from collections import deque
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -59,18 +61,47 @@ def check_bag(path, platform: Platform) -> None:
         raise ExperimentError(f"{path}: joint_states lacks joint(s) {', '.join(absent)} of the platform's turrets")
 
 
-def read_experiment(path, platform: Platform, graph: Graph) -> Experiment:
-    """The bag as the bridge sees it in lockstep: the same resampling, the same arithmetic."""
-    check_bag(path, platform)
+@dataclass
+class ExperimentSample:
+    """One grid stamp: what each agent gets, and the motion capture of the same stamp."""
+    stamp_ns: int
+    measurements: dict[int, Measurement]
+    platform_yaw: float
+    platform_position: tuple[float, float]
+    platform_twist: tuple[float, float, float]       # vx, vy, omega
+    turret_positions: tuple[tuple[float, float], ...]
+
+
+def _check_agents(platform: Platform, graph: Graph) -> None:
     if len(graph.agents) != len(platform.turrets) or sorted(graph.agents) != list(range(1, len(platform.turrets) + 1)):
         raise ExperimentError(f"graph agents {list(graph.agents)} do not match the platform's "
                               f"{len(platform.turrets)} turrets (agent k drives turret k)")
+
+
+def iter_experiment(path, platform: Platform, graph: Graph) -> Iterator[ExperimentSample]:
+    """The bag as the bridge sees it in lockstep, one sample at a time, in stamp order: the
+    same resampling, the same arithmetic. Memory stays flat in the bag's length (each stream
+    keeps only what a later stamp can still need)."""
+    check_bag(path, platform)
+    _check_agents(platform, graph)
     bridge = BridgeCore(platform.thrust_coefficient, platform.turrets, platform.servo_offsets, lockstep=True)
     twist_index = {bags.turret_twist(t): i for i, t in enumerate(platform.turrets)}
     pose_index = {bags.turret_pose(t): i for i, t in enumerate(platform.turrets)}
     platform_pose, platform_yaw, platform_twist = Stream(), Stream(), Stream()
     turret_pos = [Stream() for _ in platform.turrets]
-    resolved = []
+    mocap = (platform_pose, platform_yaw, platform_twist, *turret_pos)
+    nan2, nan3 = (math.nan, math.nan), (math.nan,) * 3
+    pending: deque = deque()
+
+    def sample(stamp: int, rows) -> ExperimentSample:
+        yaw = platform_yaw.at(stamp)
+        out = ExperimentSample(stamp, {a: Measurement(stamp, v, f, 0.0) for a, (v, f) in enumerate(rows, start=1)},
+                               math.nan if yaw is None else yaw, platform_pose.at(stamp) or nan2,
+                               platform_twist.at(stamp) or nan3, tuple(tp.at(stamp) or nan2 for tp in turret_pos))
+        for stream in mocap:
+            stream.forget_before(stamp)
+        return out
+
     for topic, _, msg in bags.read_messages(path, set(required_topics(platform))):
         ns = bags.stamp_ns(msg.header)
         if topic == bags.JOINT_STATES:
@@ -87,16 +118,38 @@ def read_experiment(path, platform: Platform, graph: Graph) -> Experiment:
         else:
             p = msg.pose.position
             turret_pos[pose_index[topic]].add(ns, (p.x, p.y))
-        resolved.extend(bridge.resolve())
-    resolved.extend(bridge.resolve(flush=True))
-    stamps = np.array([s for s, _ in resolved], dtype=np.int64)
-    samples = [{a: Measurement(stamp, v, f, 0.0) for a, (v, f) in enumerate(rows, start=1)} for stamp, rows in resolved]
-    nan2, nan3 = (math.nan, math.nan), (math.nan,) * 3
-    return Experiment(samples, stamps,
-                      np.array([math.nan if (yaw := platform_yaw.at(s)) is None else yaw for s in stamps]),
-                      np.array([platform_pose.at(s) or nan2 for s in stamps]),
-                      np.array([platform_twist.at(s) or nan3 for s in stamps]),
-                      np.array([[tp.at(s) or nan2 for tp in turret_pos] for s in stamps]))
+        pending.extend(bridge.resolve())
+        # A bag may write the motion capture of a stamp after the turrets' twists: wait for it.
+        while pending and all(s.reached(pending[0][0]) for s in mocap):
+            yield sample(*pending.popleft())
+    pending.extend(bridge.resolve(flush=True))
+    while pending:
+        yield sample(*pending.popleft())
+
+
+def read_experiment(path, platform: Platform, graph: Graph) -> Experiment:
+    """The whole bag in memory (iter_experiment streams it): for short experiments and tests."""
+    rows = list(iter_experiment(path, platform, graph))
+    return Experiment([r.measurements for r in rows], np.array([r.stamp_ns for r in rows], dtype=np.int64),
+                      np.array([r.platform_yaw for r in rows]), np.array([r.platform_position for r in rows]),
+                      np.array([r.platform_twist for r in rows]), np.array([r.turret_positions for r in rows]))
+
+
+def grid_count(path, platform: Platform) -> int:
+    """Samples the bag holds (messages on the grid topic, from its metadata: no reading)."""
+    return bags.message_counts(path).get(bags.turret_twist(platform.turrets[0]), 0)
+
+
+def sample_time(path, platform: Platform, samples: int = 200) -> float:
+    """Median spacing of the first grid stamps, s (reads only those)."""
+    stamps = []
+    for _, _, msg in bags.read_messages(path, {bags.turret_twist(platform.turrets[0])}):
+        stamps.append(bags.stamp_ns(msg.header))
+        if len(stamps) > samples:
+            break
+    if len(stamps) < 2:
+        raise ExperimentError(f"{path}: the experiment has fewer than two samples")
+    return float(np.median(np.diff(stamps))) * 1e-9
 
 
 # -- writing a simulated experiment -----------------------------------------------------------

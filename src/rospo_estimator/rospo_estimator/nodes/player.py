@@ -2,7 +2,8 @@
 
 The bag's CDR bytes are published as they are (rosbags and rclpy share the format). In lockstep
 the player keeps at most `window` samples ahead of the slowest agent, pacing on the `sample`
-field of the estimates; live it keeps the bag's clock times `rate`.
+field of the estimates; live it keeps the bag's clock times `rate`. The estimates go to disk
+as they arrive and the latencies into histograms: memory stays flat in the bag's length.
 """
 import importlib
 import sys
@@ -11,10 +12,13 @@ from dataclasses import dataclass, field
 
 import rclpy
 from rclpy.node import Node
+from rclpy.serialization import deserialize_message
 from rosbags.rosbag2 import Reader
 
 from rospo_msgs.msg import LoadEstimate
 
+from rospo_estimator.histogram import LogHistogram
+from rospo_estimator.io import bags
 from rospo_estimator.nodes import qos
 from rospo_estimator.nodes.convert import estimate_from_ros
 
@@ -26,13 +30,16 @@ def message_class(msgtype: str):
     return getattr(importlib.import_module(f"{package}.msg"), name)
 
 
+_SENT_KEPT_S = 60.0   # a sample's publishing time is kept this long for its estimates' latency
+
+
 @dataclass
 class PlayStats:
     samples_sent: int = 0
     wall_s: float = 0.0
-    sent_at: dict = field(default_factory=dict)          # grid stamp -> wall time published
-    received_at: dict = field(default_factory=dict)      # (agent, stamp) -> wall time received
     stalls: int = 0
+    latency: dict = field(default_factory=dict)        # agent -> LogHistogram of sample-to-estimate s
+    processed: dict = field(default_factory=dict)      # agent -> estimates received for samples sent
 
 
 class Progress:
@@ -60,21 +67,28 @@ class Progress:
 
 class Player(Node):
     def __init__(self, bag, agents, grid_topic: str, mode: str, rate: float = 1.0, window: int = 4,
-                 record_all: bool = False):
+                 record_all: bool = False, estimates_path=None):
         super().__init__("rospo_player")
         self.bag, self.agents, self.grid_topic = bag, list(agents), grid_topic
         self.mode, self.rate, self.window = mode, rate, window
-        self.estimates = {a: [] for a in self.agents}
+        self.last_estimate = {a: None for a in self.agents}
+        self.received = {a: 0 for a in self.agents}
         self.handled = {a: 0 for a in self.agents}
         self.recorded = []                                # (topic, msgtype, stamp ns, bytes) with record_all
-        self.stats = PlayStats()
+        self.stats = PlayStats(latency={a: LogHistogram() for a in self.agents},
+                               processed={a: 0 for a in self.agents})
+        self._sent_at: dict[int, float] = {}               # grid stamp -> wall time published, recent ones
+        self._writer = bags.BagWriter(estimates_path, compress=True) if estimates_path is not None else None
+        if self._writer is not None:
+            self._writer.__enter__()
         self._progress_at = time.monotonic()         # last time any agent handled a sample
         with Reader(bag) as reader:
             self.topics = {c.topic: c.msgtype for c in reader.connections}
             self.total = sum(c.msgcount for c in reader.connections if c.topic == grid_topic)
         self.pubs = {t: self.create_publisher(message_class(m), t, qos.publisher_qos(mode)) for t, m in self.topics.items()}
         for a in self.agents:
-            self.create_subscription(LoadEstimate, f"/agent_{a}/estimate", self._on_estimate, qos.estimate_qos())
+            self.create_subscription(LoadEstimate, f"/agent_{a}/estimate", lambda raw, a=a: self._on_estimate(a, raw),
+                                     qos.estimate_qos(), raw=True)
         if record_all:
             for topic, msgtype in self._graph_topics():
                 self.create_subscription(message_class(msgtype), topic,
@@ -97,13 +111,20 @@ class Player(Node):
     def _on_raw(self, topic, msgtype, raw) -> None:
         self.recorded.append((topic, msgtype, time.time_ns(), bytes(raw)))
 
-    def _on_estimate(self, msg: LoadEstimate) -> None:
-        e = estimate_from_ros(msg)
-        if e.agent_id not in self.estimates:
+    def _on_estimate(self, agent: int, raw: bytes) -> None:
+        now = time.monotonic()
+        e = estimate_from_ros(deserialize_message(raw, LoadEstimate))
+        if e.agent_id != agent:
             return
-        self.estimates[e.agent_id].append(e)
-        self.handled[e.agent_id] = max(self.handled[e.agent_id], e.sample + 1)
-        self.stats.received_at[(e.agent_id, e.stamp_ns)] = time.monotonic()
+        if self._writer is not None:
+            self._writer.write_raw(f"/agent_{agent}/estimate", bags.LOAD_ESTIMATE, bytes(raw), e.stamp_ns)
+        self.received[agent] += 1
+        self.last_estimate[agent] = e
+        self.handled[agent] = max(self.handled[agent], e.sample + 1)
+        sent = self._sent_at.get(e.stamp_ns)
+        if sent is not None:
+            self.stats.processed[agent] += 1
+            self.stats.latency[agent].add(now - sent)
 
     def spin_for(self, seconds: float) -> None:
         end = time.monotonic() + seconds
@@ -144,8 +165,11 @@ class Player(Node):
                                      stall_timeout, dead)
                 self.pubs[conn.topic].publish(bytes(raw))
                 if conn.topic == self.grid_topic:
-                    st.sent_at[_stamp_of(raw)] = time.monotonic()
+                    now = time.monotonic()
+                    self._sent_at[_stamp_of(raw)] = now
                     st.samples_sent += 1
+                    if st.samples_sent % 1000 == 0:
+                        self._sent_at = {s: t for s, t in self._sent_at.items() if now - t < _SENT_KEPT_S}
                     if bar:
                         bar.update(min(self.handled.values()))
                 self.executor_.spin_once(timeout_sec=0.0)
@@ -182,6 +206,9 @@ class Player(Node):
 
     def close(self) -> None:
         self.executor_.shutdown()
+        if self._writer is not None:
+            self._writer.__exit__(None, None, None)
+            self._writer = None
 
 
 def _stamp_of(raw) -> int:
