@@ -279,3 +279,5 @@ def test_behind_warning_names_the_agents_that_fell_behind():
     assert "agent 1 100.0 % (3 inputs missed" in behind_warning(live, {1: last(3, 0), 2: last(0, 0)})
     live["per_agent"]["2"]["fraction_processed"] = 0.995
     assert behind_warning(live, {1: last(0, 0), 2: last(0, 0)}) is None
+    assert behind_warning(live, {1: last(0, 2), 2: last(0, 0)}).startswith(
+        "rospo: note: lost on the way: agent 1 100.0 % (0 inputs missed, 2 messages lost)")

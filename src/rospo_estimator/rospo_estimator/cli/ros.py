@@ -27,19 +27,22 @@ def live_figures(stats, agents, samples: int) -> dict:
 
 
 def behind_warning(live: dict, last_estimates: dict) -> str | None:
-    """One line naming the agents that fell behind in a run: fewer than 99 % of the samples
-    estimated, or input samples or neighbour messages lost on the way (their last counts)."""
+    """One line naming the agents that lost anything in a run (input samples or neighbour
+    messages, by their last counts): a warning if one estimated fewer than 99 % of the
+    samples, a note otherwise."""
     parts = []
+    behind = False
     for a, figures in sorted(live["per_agent"].items(), key=lambda item: int(item[0])):
         fraction = figures["fraction_processed"]
         last = last_estimates.get(int(a))
         missed = last.missed_samples if last else 0
         lost = last.lost_messages if last else 0
         if fraction < 0.99 or missed or lost:
+            behind = behind or fraction < 0.99
             parts.append(f"agent {a} {100 * fraction:.1f} % ({missed} inputs missed, {lost} messages lost)")
     if not parts:
         return None
-    return ("rospo: warning: fell behind: " + "; ".join(parts)
+    return ((f"rospo: warning: fell behind: " if behind else "rospo: note: lost on the way: ") + "; ".join(parts)
             + " (see their logs; while inputs are lost the fits bridge short gaps and pause on long ones)")
 
 
@@ -126,11 +129,11 @@ def play(bag, platform_path, graph_path, out, lockstep: bool, rate: float, args,
                     agent, at = fault
                     timers.append(threading.Timer(at, action, args=(f"agent_{agent}",)))
                     timers[-1].start()
-            cpu0, t0 = launched.cpu_seconds(), time.monotonic()
+            cpu0, t0, own0 = launched.cpu_seconds(), time.monotonic(), time.process_time()
             stats = node.play(progress=progress, dead=None if kill or restart else launched.dead)
         except RuntimeError as exc:           # the graph did not come up, or a node died
             _fail(f"{exc} (node logs in {out / 'logs'})")
-        cpu1, elapsed = launched.cpu_seconds(), time.monotonic() - t0
+        cpu1, elapsed, own1 = launched.cpu_seconds(), time.monotonic() - t0, time.process_time()
         last_estimates, recorded = node.last_estimate, node.recorded
     finally:
         for timer in timers:
@@ -155,6 +158,7 @@ def play(bag, platform_path, graph_path, out, lockstep: bool, rate: float, args,
     except ValueError as exc:
         _fail(str(exc))
     cpu = {name: (cpu1.get(name, 0.0) - cpu0.get(name, 0.0)) / elapsed for name in cpu1}
+    cpu["player"] = (own1 - own0) / elapsed           # this process: the bag out, the estimates in
     extra = {"mode": mode, "rate": rate, "reference_source": source, "samples_sent": stats.samples_sent,
              "wall_time_s": stats.wall_s, "samples_per_s": stats.samples_sent / max(1e-9, stats.wall_s),
              "cpu_fraction_per_process": cpu, "pacing_stalls": stats.stalls,

@@ -172,7 +172,9 @@ class Player(Node):
                         self._sent_at = {s: t for s, t in self._sent_at.items() if now - t < _SENT_KEPT_S}
                     if bar:
                         bar.update(min(self.handled.values()))
-                self.executor_.spin_once(timeout_sec=0.0)
+                    # Estimates in once per sample, not once per message: at 500 Hz the bag has
+                    # 5 500 messages a second, and a spin costs about as much as a publish.
+                    self.executor_.spin_once(timeout_sec=0.0)
         drain = stall_timeout if self.mode == "lockstep" else 1.0
         self._wait_until(lambda: min(self.handled.values()) >= st.samples_sent, drain, dead, count_stall=False)
         st.wall_s = time.monotonic() - start
