@@ -1,4 +1,7 @@
-"""The smooth sign used for Coulomb friction, shared by the estimator and the simulator."""
+"""The smooth sign used for Coulomb friction by the fits and the control law.
+
+The simulator shares none of it: its friction laws are its own (sim/friction_laws.py).
+"""
 import math
 
 RATE_EPS = 0.05    # rad/s: below this the Coulomb torque fades out
