@@ -281,3 +281,40 @@ def test_behind_warning_names_the_agents_that_fell_behind():
     assert behind_warning(live, {1: last(0, 0), 2: last(0, 0)}) is None
     assert behind_warning(live, {1: last(0, 2), 2: last(0, 0)}).startswith(
         "rospo: note: lost on the way: agent 1 100.0 % (0 inputs missed, 2 messages lost)")
+
+
+def test_the_link_delays_in_order_and_drops_its_share():
+    from rospo_estimator.nodes.link import DelayLine
+    line = DelayLine(delay=0.02, jitter=0.01, loss=0.1, seed=1)
+    for k in range(2000):
+        line.push(k % 2, k.to_bytes(4, "little"), now=k * 0.001)
+    assert line.due(0.0199) == []                                   # nothing before the delay
+    out = line.due(10.0)
+    assert 0.08 < line.dropped / 2000 < 0.12 and len(out) + line.dropped == 2000
+    for source in (0, 1):                                           # never an older one after a newer
+        got = [int.from_bytes(raw, "little") for s, raw in out if s == source]
+        assert got == sorted(got)
+
+
+def test_estimates_through_a_lossy_slow_link_stay_right_or_say_they_cannot(tmp_path):
+    """Live, the robots' exchange through the link node: 20 ms late (2 samples at 100 Hz) plus
+    up to 10 ms, 10 % lost. Nothing published as converged is off by more than the lab targets;
+    the counts say what was lost."""
+    from rospo_estimator.core.messages import CONVERGED_INERTIA, CONVERGED_MASS
+    run = FaultRun(tmp_path, 45.0, "--link-delay", "20", "--link-jitter", "10", "--link-loss", "0.1")
+    for a, rows in run.estimates.items():
+        last = rows[-1]
+        assert 0.07 < last.lost_messages / (last.sample * len(graph_neighbors(a))) < 0.13, (a, last.lost_messages)
+        assert last.late_messages > 0.5 * last.sample
+        for e in rows:
+            if e.converged & CONVERGED_INERTIA:
+                assert abs(e.inertia / 0.6156 - 1) < 0.05, (a, e.inertia)
+            if e.converged & CONVERGED_MASS:
+                assert abs(e.mass / 5.35 - 1) < 0.05, (a, e.mass)
+        assert run.omega_rms(run.after(a, 20.0)) < 0.02, a
+    log = (tmp_path / "run" / "logs" / "link.log").read_text()
+    assert "dropped" in log, log[-500:]
+
+
+def graph_neighbors(a):
+    return {1: (2,), 2: (1, 3), 3: (2, 4), 4: (3,)}[a]

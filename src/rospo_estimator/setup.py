@@ -21,6 +21,7 @@ setup(
             "agent = rospo_estimator.nodes.agent:main",
             "bridge = rospo_estimator.nodes.bridge:main",
             "platform_sim = rospo_estimator.nodes.platform_sim:main",
+            "link = rospo_estimator.nodes.link:main",
         ],
     },
 )

@@ -17,9 +17,12 @@ class NodeSpec:
     executable: str
     parameters: dict = field(default_factory=dict)
     params_file: str | None = None
+    remaps: dict = field(default_factory=dict)         # topic -> topic, as -r from:=to
 
     def ros_args(self) -> list[str]:
         args = ["--ros-args", "-r", f"__node:={self.name}"]
+        for source, target in self.remaps.items():
+            args += ["-r", f"{source}:={target}"]
         for key, value in self.parameters.items():
             args += ["-p", f"{key}:={_ros_value(value)}"]
         if self.params_file:

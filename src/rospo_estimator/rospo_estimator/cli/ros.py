@@ -63,11 +63,11 @@ def _running_bridges(agents, wait: float) -> list[str]:
 
 
 def play(bag, platform_path, graph_path, out, lockstep: bool, rate: float, args, progress=True,
-         kill=None, record_all=False, external=(), restart=None) -> dict:
+         kill=None, record_all=False, external=(), restart=None, link=None) -> dict:
     """Bridge + one agent process per robot + this process as player and recorder. Agents in
     `external` are not started here: they run elsewhere (their robot, another host) and are
     waited for on the graph like the others."""
-    from rospo_bringup.launcher import Launched, node_specs
+    from rospo_bringup.launcher import Launched, NodeSpec, node_specs
 
     from rospo_estimator.io import bags
     from rospo_estimator.nodes import player as player_mod
@@ -97,6 +97,19 @@ def play(bag, platform_path, graph_path, out, lockstep: bool, rate: float, args,
     if unknown:
         _fail(f"--external-agents names agent(s) {unknown} that are not in {graph_path}")
     specs = [s for s in specs if s.name not in {f"agent_{a}" for a in external}]
+    if link is not None:          # (delay s, jitter s, loss): the agents hear each other through it
+        if lockstep:
+            _fail("--link-delay, --link-jitter and --link-loss need a live run: lockstep waits for every message")
+        delay, jitter, loss = link
+        if delay < 0 or jitter < 0 or not 0.0 <= loss < 1.0:
+            _fail(f"--link-delay and --link-jitter must be >= 0 ms and --link-loss in [0, 1), got "
+                  f"{1e3 * delay:g}, {1e3 * jitter:g}, {loss:g}")
+        for spec in specs[1:]:
+            spec.remaps.update({f"/agent_{j}/exchange": f"/link/agent_{j}/exchange"
+                                for j in spec.parameters["neighbors"]})
+        specs.append(NodeSpec("link", "rospo_estimator", "link",
+                              {"agents": list(graph.agents), "delay": float(delay), "jitter": float(jitter),
+                               "loss": float(loss)}))
     player_mod.init()
     running = _running_bridges(graph.agents, getattr(args, "bridge_check", 1.5))
     if getattr(args, "use_running_bridge", False):
@@ -121,7 +134,11 @@ def play(bag, platform_path, graph_path, out, lockstep: bool, rate: float, args,
         for a in graph.agents:
             expected[f"/agent_{a}/force"] = 1
             expected[f"/agent_{a}/contact_twist"] = 1
-            expected[f"/agent_{a}/exchange"] = graph.degree(a)
+            if link is None:
+                expected[f"/agent_{a}/exchange"] = graph.degree(a)
+            else:
+                expected[f"/agent_{a}/exchange"] = 1
+                expected[f"/link/agent_{a}/exchange"] = graph.degree(a)
         try:
             node.wait_for_graph(expected, timeout=getattr(args, "startup_timeout", 60.0), dead=launched.dead)
             for fault, action in ((kill, launched.kill), (restart, launched.restart)):
@@ -209,8 +226,11 @@ def cmd_play(args) -> None:
         _fail(f"--external-agents takes agent ids like 3,4, got {args.external_agents!r}")
     kill = _parse_kill(args.kill, "--kill", lockstep=args.lockstep)
     restart = _parse_kill(args.restart, "--restart", lockstep=args.lockstep)
+    link = None
+    if args.link_delay is not None or args.link_loss or args.link_jitter:
+        link = ((args.link_delay or 0.0) * 1e-3, args.link_jitter * 1e-3, args.link_loss)
     play(args.bag, args.platform, args.graph, args.out, args.lockstep, args.rate, args,
-         kill=kill, record_all=args.record_all, external=external, restart=restart)
+         kill=kill, record_all=args.record_all, external=external, restart=restart, link=link)
 
 
 def _repo_root() -> Path:
@@ -332,6 +352,10 @@ def add_commands(sub, common, params) -> None:
     p.add_argument("--restart", metavar="AGENT@SECONDS",
                    help="kill one agent process during the run and start it again at once (failure test)")
     p.add_argument("--startup-timeout", type=float, default=60.0, help="how long to wait for the graph, s")
+    p.add_argument("--link-delay", type=float, metavar="MS",
+                   help="live: the robots' exchange goes through a link node that delays it this long (fault test)")
+    p.add_argument("--link-jitter", type=float, default=0.0, metavar="MS", help="... plus up to this much more")
+    p.add_argument("--link-loss", type=float, default=0.0, metavar="P", help="... and drops this fraction of it")
     p.add_argument("--external-agents", metavar="IDS",
                    help="agents not to start here (they run on their robots), e.g. 3,4")
     p.add_argument("--use-running-bridge", action="store_true",

@@ -50,6 +50,9 @@ _MAX_WEIGHT = 1e6
 # varying age, and a rotating state's average jitters by centimetres from one sample to the
 # next, while the offset itself only drifts.
 _MEAN_TIME = 0.5
+_LAG_HOLD = 2.0        # s a larger pairing lag is held before it may come down by one sample
+_LOSS_TIME = 2.0       # s over which the fraction of input samples lost is averaged ...
+_MAX_LOSS = 0.15       # ... and above which this robot holds the team's fits
 
 
 class AgentEstimator:
@@ -95,6 +98,7 @@ class AgentEstimator:
         self.rejected_messages = 0
         self.missed_samples = 0               # input samples that never came (gaps in the stamps)
         self._rejected_run = 0                # samples rejected since the last one handled
+        self._loss_rate = 0.0                 # fraction of input samples lost, lately
         self.lost_messages = 0                # neighbour messages that never came (gaps in their samples)
         self.late_messages = 0                # neighbour messages over a sample old on arrival
         self._gap = 1
@@ -107,6 +111,9 @@ class AgentEstimator:
         self._edge_stamp: dict[int, int] = {}
         self._sent: ExchangeMessage | None = None
         self._weights: dict[int, float] = {}    # W_ij by the neighbour's degree
+        self._lags: dict[int, tuple[int, int]] = {}   # per neighbour: pairing lag held, samples held since
+        self._lag_hold = p.samples(_LAG_HOLD)
+        self._arrived_lag: dict[int, int] = {}       # per neighbour: the oldest message accepted this step
         self._kinematics_since: int | None = None
         self._own_age = 0                   # samples since our own z_i settled
         self.team_age = 0                   # samples since every robot's did (see _kinematics_settled)
@@ -146,8 +153,12 @@ class AgentEstimator:
                     continue
                 if previous is not None and msg.sample > previous.sample + 1:
                     self.lost_messages += msg.sample - previous.sample - 1
-                if self._last_stamp is not None and 0 < msg.stamp_ns < self._last_stamp:
-                    self.late_messages += 1
+                if self._last_stamp is not None and 0 < msg.stamp_ns:
+                    if msg.stamp_ns < self._last_stamp:
+                        self.late_messages += 1
+                    lag = 1 + max(0, round((self._last_stamp - msg.stamp_ns) / self.ts_ns))
+                    if lag > self._arrived_lag.get(j, 0):
+                        self._arrived_lag[j] = lag
                 latest[j] = msg
                 self._received[j].append(msg)
                 if msg.stamp_ns > 0:
@@ -204,6 +215,8 @@ class AgentEstimator:
             # further, and the fits integrate over that time.
             self._gap = max(1, round((stamp - self._last_stamp) / self.ts_ns))
             self.missed_samples += max(0, self._gap - 1 - self._rejected_run)   # rejected ones came
+            a = min(1.0, self.params.sample_time * self._gap / _LOSS_TIME)
+            self._loss_rate += a * ((self._gap - 1) / self._gap - self._loss_rate)
         self._rejected_run = 0
         previous = self._last_stamp if self._last_stamp is not None else stamp
         self._last_stamp = stamp
@@ -215,6 +228,7 @@ class AgentEstimator:
         live = self._live(stamp)           # the neighbours still heard from, once per sample
         pairs = [pair for j, _ in live if (pair := self._paired(j)) is not None]
         self._omega = omega
+        self._track_lags()
         state, z_i = self._step_centroid(pairs, omega, previous)
         mean = self._step_consensus(measurement, z_i, state, pairs)
         n = self.params.num_agents
@@ -341,12 +355,46 @@ class AgentEstimator:
         # the running-sum consensus, which timing cannot upset) removes it exactly.
         return state, (state[0] - self._centroid_mean[0], state[1] - self._centroid_mean[1])
 
+    def _track_lags(self) -> None:
+        """How old each neighbour's messages are when they arrive, in samples (1: the last
+        sample, as in lockstep): up at once, down by one per _LAG_HOLD s without a larger one.
+        Measured on arrival, so that a neighbour that died is not taken for a slow one."""
+        if not self._lags and not self._arrived_lag:
+            return
+        hold = self._lag_hold
+        arrived = self._arrived_lag
+        for j in self.neighbors:
+            lag = arrived.get(j, 0)
+            held, since = self._lags.get(j, (1, 0))
+            if lag >= held:
+                self._lags[j] = (lag, 0)
+            elif since + 1 >= hold:
+                self._lags[j] = (max(1, held - 1), 0)
+            else:
+                self._lags[j] = (held, since + 1)
+        arrived.clear()
+
+    def _edge_gain(self, theirs: ExchangeMessage) -> float:
+        """The consensus gain on the edge to `theirs`: for the larger of the two ends' lags L,
+        min(1, 0.6 pi / (2 L - 1)) (a delayed consensus step is stable below pi / (2 L - 1)
+        times the Laplacian's largest eigenvalue, under 1.5 for Metropolis weights), times
+        consensus_gain. Both ends compute the same: the sums stay exact."""
+        lag = self._lags.get(theirs.agent_id, (1, 0))[0]
+        if theirs.edge_lag:
+            try:
+                lag = max(lag, theirs.edge_lag[theirs.edge_ids.index(self.agent_id)])
+            except ValueError:
+                pass
+        gain = self.params.consensus_gain
+        return gain if lag <= 1 else gain * min(1.0, 0.6 * math.pi / (2 * lag - 1))
+
     def _step_consensus(self, measurement: Measurement, z_i, state, pairs) -> list[float]:
         """Stages 7-8 (f_i and z_i x f_i + tau_i), the agreement channels and the centroid mean."""
         fx, fy = measurement.force
         torque_term = z_i[0] * fy - z_i[1] * fx + measurement.torque
         weight = self._weight
-        flows = [(weight(theirs.degree), theirs.flow, own_msg.flow) for theirs, own_msg in pairs]
+        flows = [(self._edge_gain(theirs) * weight(theirs.degree), theirs.flow, own_msg.flow)
+                 for theirs, own_msg in pairs]
         z_norm2 = z_i[0] * z_i[0] + z_i[1] * z_i[1]
         mean = self.consensus.step([fx, fy, torque_term, *self._raw, *state, z_norm2], flows, self._gap)
         self._filter_centroid_mean(mean[_CENTROID_AT], mean[_CENTROID_AT + 1])
@@ -395,7 +443,10 @@ class AgentEstimator:
             # A neighbour gone silent (dead, cut off) is as good as unsettled: its share of the
             # force and torque stays frozen in every robot's totals, so the fits must not take
             # rows; they hold their values (a load's constants) until it speaks again.
-            self._own_age = 0 if len(live) < len(self.neighbors) else self._own_age + 1
+            # So is a robot that loses more than _MAX_LOSS of its inputs: the fits bridge the gaps,
+            # but so many leave the consensus and the frame too far behind (J 6 % off at 20 %).
+            degraded = len(live) < len(self.neighbors) or self._loss_rate > _MAX_LOSS
+            self._own_age = 0 if degraded else self._own_age + 1
             # Each neighbour still heard from, by its newest message: a late one only makes the
             # count smaller.
             age = self._own_age
@@ -628,7 +679,7 @@ class AgentEstimator:
             departed_ids=tuple(self.departed) if self.departed else (),
             departed_z=tuple(v for z in self.departed.values() for v in z) if self.departed else (),
             com=self._com[0], com_std=self._com[1], com_age=self._com[2], com_source=self._com[3][0],
-            com_session=self._com[3][1])
+            com_session=self._com[3][1], edge_lag=tuple(self._lags.get(j, (1, 0))[0] for j in self.neighbors))
 
 
 def _precision(relative_std: float, p: EstimatorParams) -> float:

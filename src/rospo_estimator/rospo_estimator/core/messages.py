@@ -65,6 +65,9 @@ class ExchangeMessage:
     com_age: int = 0
     com_source: int = 0                # the robot that fitted it (0: none) ...
     com_session: int = 0               # ... and the stamp that robot started at (a restart is a new source)
+    # Per edge of edge_ids, the age in samples of this robot's pairings on it (1 in lockstep):
+    # both ends take the larger one, so that they scale their consensus corrections alike.
+    edge_lag: tuple[int, ...] = ()
 
     def edge(self, neighbor: int) -> tuple[float, float] | None:
         try:
@@ -84,6 +87,8 @@ class ExchangeMessage:
             return "non-finite value"
         if len(self.edge_z) != 2 * len(self.edge_ids):
             return "edge_z does not match edge_ids"
+        if self.edge_lag and (len(self.edge_lag) != len(self.edge_ids) or min(self.edge_lag) < 1):
+            return "edge_lag does not match edge_ids"
         if any(map(math.isinf, self.edge_z)) or math.isinf(self.omega):   # NaN means "not yet"
             return "infinite value"
         if self.degree < 1:
@@ -101,7 +106,7 @@ class ExchangeMessage:
         return ExchangeMessage(self.agent_id, sample, self.stamp_ns, self.degree, self.velocity,
                                self.centroid, self.omega, self.edge_ids, self.edge_z, self.flow, self.team_age,
                                self.converged_age, self.departed_ids, self.departed_z, self.com, self.com_std,
-                               self.com_age, self.com_source, self.com_session)
+                               self.com_age, self.com_source, self.com_session, self.edge_lag)
 
 
 # Bits of Estimate.stages_ready: bit s-1 for stage s.

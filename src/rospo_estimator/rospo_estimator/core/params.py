@@ -30,6 +30,11 @@ class EstimatorParams:
     rotate_centroid: bool = True
     # Stages 7-8: stages of the cascaded dynamic average consensus (1 = the thesis' algorithm).
     consensus_order: int = 3
+    # Scales every robot's consensus corrections (set it alike at every robot, so that the sums
+    # stay exact). Each edge already scales its own by its measured lag L, the older end's, by
+    # min(1, 0.6 pi / (2 L - 1)) (0.63 at 2 samples, 0.38 at 3, 0.27 at 4): without it, messages
+    # 3 and more samples late made the running sums oscillate and grow without bound.
+    consensus_gain: float = 1.0
     # Report the network average of the robots' own m, J and z_C (one more average consensus on
     # the same messages), so that the robots agree; False reports each robot's own values.
     agreement: bool = True
@@ -87,6 +92,8 @@ class EstimatorParams:
                      "fit_row_period", "fit_solve_period"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be positive, got {getattr(self, name)}")
+        if not 0.0 < self.consensus_gain <= 1.0:
+            raise ValueError(f"consensus_gain must be in (0, 1], got {self.consensus_gain}")
         if self.fit_input_delay < 0:
             raise ValueError(f"fit_input_delay must be at least 0, got {self.fit_input_delay}")
         if not 0.0 < self.direction_gain <= 1.0:

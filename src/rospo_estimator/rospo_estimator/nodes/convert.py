@@ -69,6 +69,7 @@ def exchange_to_ros(m: ExchangeMessage) -> Exchange:
     msg.com_age = m.com_age
     msg.com_source = m.com_source
     msg.com_session = m.com_session
+    msg.edge_lag = list(m.edge_lag)
     return msg
 
 
@@ -82,7 +83,8 @@ def exchange_from_ros(msg: Exchange) -> ExchangeMessage:
                            departed_ids=tuple(int(i) for i in msg.departed_ids),
                            departed_z=tuple(float(v) for v in msg.departed_z),
                            com=(float(msg.com[0]), float(msg.com[1])), com_std=msg.com_std, com_age=int(msg.com_age),
-                           com_source=int(msg.com_source), com_session=int(msg.com_session))
+                           com_source=int(msg.com_source), com_session=int(msg.com_session),
+                           edge_lag=tuple(int(v) for v in msg.edge_lag))
 
 
 def estimate_to_ros(e: Estimate) -> LoadEstimate:
