@@ -92,7 +92,7 @@ class AgentEstimator:
         self._centroid_mean = (0.0, 0.0)      # network mean of the centroid states, low-passed
         self._mean_jitter2 = 0.0
         self.z_i_std = 0.0                    # of z_i from the offset taken out, m
-        self._omega = 0.0
+        self._turn_rate = 0.0                 # the rate this sample's states turn by (0 while unknown)
         self.sample = 0                      # input samples handled (accepted or rejected)
         self.rejected_samples = 0
         self.rejected_messages = 0
@@ -227,7 +227,7 @@ class AgentEstimator:
         omega = 0.0 if math.isnan(self.omega) else self.omega
         live = self._live(stamp)           # the neighbours still heard from, once per sample
         pairs = [pair for j, _ in live if (pair := self._paired(j)) is not None]
-        self._omega = omega
+        self._turn_rate = omega
         self._track_lags()
         state, z_i = self._step_centroid(pairs, omega, previous)
         mean = self._step_consensus(measurement, z_i, state, pairs)
@@ -352,7 +352,7 @@ class AgentEstimator:
         # the same step; live, with messages late or reordered, they do not quite, and the error
         # piles up in the sum, which no robot sees. It is common to all robots and the iteration
         # is blind to a common offset, so subtracting the network mean of the states (tracked by
-        # the running-sum consensus, which timing cannot upset) removes it exactly.
+        # the running-sum consensus, which timing cannot upset, then low-passed) removes it.
         return state, (state[0] - self._centroid_mean[0], state[1] - self._centroid_mean[1])
 
     def _track_lags(self) -> None:
@@ -404,7 +404,7 @@ class AgentEstimator:
         """The common offset, low-passed (see _MEAN_TIME), and the spread of what the filter
         was fed around it: the filter's own error is about that spread times sqrt(a / 2)."""
         a = min(1.0, self.params.sample_time * self._gap / _MEAN_TIME)
-        lx, ly = rotate(self._centroid_mean, self._omega * self.params.sample_time * self._gap)
+        lx, ly = rotate(self._centroid_mean, self._turn_rate * self.params.sample_time * self._gap)
         dx, dy = mx - lx, my - ly
         self._centroid_mean = (lx + a * dx, ly + a * dy)
         self._mean_jitter2 += a * (dx * dx + dy * dy - self._mean_jitter2)
