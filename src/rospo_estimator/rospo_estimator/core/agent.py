@@ -312,8 +312,10 @@ class AgentEstimator:
                     continue
                 steps = 1 if last is None else round((data_stamp - last) / self.ts_ns)
                 if steps > _BRIDGE_SAMPLES:
+                    # The window restarts, but the direction is still turned by the rate over
+                    # the whole gap: turned by one sample only, after a robot starved of CPU for
+                    # 0.9 s its rate came out 0.24 rad/s off until the direction caught up.
                     edge.gap()
-                    steps = 1
                 edge.step((own[0] - velocity[0], own[1] - velocity[1]), max(1, steps))
                 self._edge_stamp[j] = data_stamp
             queued[:] = waiting
