@@ -50,7 +50,7 @@ class _Quantity:
                 self.tail_finite += 1
                 self.tail_sum2 += error * error
         if error <= self.band:
-            if self.outside_at_end or self.inside_since is None:
+            if self.outside_at_end:              # true before the first sample too
                 self.inside_since = t
             self.outside_at_end = False
         else:                                       # NaN counts as outside
@@ -90,7 +90,6 @@ class RunScorer:
         self._plot_t: list[float] = []
         self._plot_ref: list[ReferenceRow] = []
         self._plot_est: list[dict[int, Estimate | None]] = []
-        self._last_plotted = -1
 
     def add(self, t: float, estimates: dict[int, "Estimate | None"], ref: ReferenceRow) -> None:
         """The estimates of one sample (None where an agent published none), in sample order."""
@@ -113,7 +112,6 @@ class RunScorer:
         self._plot_t.append(t)
         self._plot_ref.append(ref)
         self._plot_est.append(dict(estimates))
-        self._last_plotted = self.count - 1
 
     def metrics(self) -> dict:
         from rospo_estimator.evaluation import spread
