@@ -5,18 +5,10 @@ import sys
 from pathlib import Path
 from typing import NoReturn
 
-import numpy as np
-
 
 def _fail(message: str) -> NoReturn:
     print(f"rospo: {message}", file=sys.stderr)
     raise SystemExit(2)
-
-
-def _sample_time(stamps_ns: np.ndarray) -> float:
-    if len(stamps_ns) < 2:
-        _fail("the experiment has fewer than two samples")
-    return float(np.median(np.diff(stamps_ns))) * 1e-9
 
 
 def load_setup(bag, platform_path, graph_path):
@@ -47,18 +39,6 @@ def truth_path(bag, truth=None) -> Path | None:
     except TruthError as exc:
         _fail(f"{exc} (move it away, or pass --truth with a simulator truth.npz)")
     return path
-
-
-def reference_for(bag, exp, platform, agents, truth=None):
-    from rospo_estimator.cli.report import mocap_reference, truth_file_reference
-    truth = truth_path(bag, truth)
-    if truth is not None:
-        try:
-            return truth_file_reference(truth, exp.stamps_ns, agents), f"simulator truth {truth}"
-        except ValueError as exc:
-            _fail(str(exc))
-    return (mocap_reference(exp, platform.reference_mass, platform.reference_inertia, agents),
-            "motion-capture poses and platform file (thesis 3.4)")
 
 
 def reference_stream(bag, platform, agents, truth=None):

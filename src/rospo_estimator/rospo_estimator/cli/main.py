@@ -33,8 +33,7 @@ def cmd_offline(args) -> None:
     sample by sample: memory stays flat in the bag's length."""
     from rospo_estimator.core.network import NetworkRunner
     from rospo_estimator.io import bags
-    from rospo_estimator.io.experiment import iter_experiment
-    from rospo_estimator.cli.report import summary_table, write_run
+    from rospo_estimator.cli.report import score_run, summary_table, write_run
     from rospo_estimator.scoring import RunScorer
     platform, graph = load_setup(args.bag, args.platform, args.graph)
     total, ts = experiment_timing(args.bag, platform)
@@ -47,21 +46,19 @@ def cmd_offline(args) -> None:
     net = NetworkRunner(graph, params)
     scorer = RunScorer(graph.agents, total, mass, inertia)
     elapsed = 0.0                                # in the estimator only, as before streaming
-    t0 = None
-    try:
-        with bags.BagWriter(out / "estimates", compress=True) as writer:
-            for sample in iter_experiment(args.bag, platform, graph):
-                start = time.perf_counter()
-                estimates = net.step(sample.measurements)
-                elapsed += time.perf_counter() - start
-                for a in sorted(estimates):
-                    if estimates[a] is not None:
-                        writer.write(f"/agent_{a}/estimate", bags.LOAD_ESTIMATE,
-                                     bags.estimate_message(estimates[a]), sample.stamp_ns)
-                t0 = sample.stamp_ns if t0 is None else t0
-                scorer.add((sample.stamp_ns - t0) * 1e-9, estimates, reference(sample))
-    except ValueError as exc:                # truth stamps that do not cover the bag's
-        _fail(str(exc))
+    with bags.BagWriter(out / "estimates", compress=True) as writer:
+        def estimate(sample):
+            nonlocal elapsed
+            start = time.perf_counter()
+            estimates = net.step(sample.measurements)
+            elapsed += time.perf_counter() - start
+            for a in sorted(estimates):
+                if estimates[a] is not None:
+                    writer.write(f"/agent_{a}/estimate", bags.LOAD_ESTIMATE, bags.estimate_message(estimates[a]),
+                                 sample.stamp_ns)
+            return estimates
+
+        score_run(args.bag, platform, graph, scorer, reference, estimate)
     metrics = write_run(scorer, out, extra={"mode": "offline", "reference_source": source, "wall_time_s": elapsed},
                         plots=not args.no_plots)
     print(summary_table(metrics))
@@ -71,8 +68,7 @@ def cmd_offline(args) -> None:
 
 def cmd_evaluate(args) -> None:
     from rospo_estimator.io import bags
-    from rospo_estimator.io.experiment import iter_experiment
-    from rospo_estimator.cli.report import StreamAligner, estimate_streams, summary_table, write_run
+    from rospo_estimator.cli.report import StreamAligner, estimate_streams, score_run, summary_table, write_run
     from rospo_estimator.scoring import RunScorer
     platform, graph = load_setup(args.bag, args.platform, args.graph)
     total, _ = experiment_timing(args.bag, platform)
@@ -88,13 +84,7 @@ def cmd_evaluate(args) -> None:
     reference, mass, inertia, source = reference_stream(args.bag, platform, graph.agents, args.truth)
     aligner = StreamAligner(estimate_streams(path, graph.agents))
     scorer = RunScorer(graph.agents, total, mass, inertia)
-    t0 = None
-    try:
-        for sample in iter_experiment(args.bag, platform, graph):
-            t0 = sample.stamp_ns if t0 is None else t0
-            scorer.add((sample.stamp_ns - t0) * 1e-9, aligner.at(sample.stamp_ns), reference(sample))
-    except ValueError as exc:
-        _fail(str(exc))
+    score_run(args.bag, platform, graph, scorer, reference, lambda sample: aligner.at(sample.stamp_ns))
     out = Path(args.out) if args.out else run
     metrics = write_run(scorer, out, extra={"reference_source": source}, plots=not args.no_plots)
     print(summary_table(metrics))

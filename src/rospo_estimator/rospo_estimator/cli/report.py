@@ -8,8 +8,7 @@ import numpy as np
 
 from rospo_estimator.io import bags
 from rospo_estimator.core.messages import Estimate
-from rospo_estimator.evaluation import Reference, agent_metrics, estimate_arrays, spread
-from rospo_estimator.io.experiment import Experiment
+from rospo_estimator.evaluation import Reference
 from rospo_estimator.scoring import ReferenceRow, RunScorer
 
 QUANTITIES = ("mass", "inertia", "z_c", "z_i", "omega", "v_c")
@@ -42,29 +41,6 @@ def check_truth_file(path) -> None:
         raise TruthError(f"{path}: not a readable truth file ({type(exc).__name__}: {exc})") from None
 
 
-def truth_file_reference(path, stamps_ns: np.ndarray, agents) -> Reference:
-    """The simulator's truth.npz, sampled at the experiment's stamps."""
-    truth = np.load(path)
-    index = np.searchsorted(truth["stamps_ns"], stamps_ns)
-    index = np.clip(index, 0, len(truth["stamps_ns"]) - 1)
-    if not np.array_equal(truth["stamps_ns"][index], stamps_ns):
-        raise ValueError(f"{path}: truth stamps do not cover the experiment's stamps")
-    t = (stamps_ns - stamps_ns[0]) * 1e-9
-    return Reference(t=t, mass=float(truth["mass"]), inertia=float(truth["inertia"]),
-                     z_c=truth["z_c"][index], z_i={a: truth["z_i"][index, a - 1] for a in agents},
-                     omega=truth["omega"][index], v_c=truth["v_c"][index])
-
-
-def mocap_reference(exp: Experiment, mass: float | None, inertia: float | None, agents) -> Reference:
-    """Thesis 3.4: z_i and z_C from the motion-capture poses, omega and v_C from the platform twist."""
-    centroid = exp.turret_positions.mean(axis=1)
-    t = (exp.stamps_ns - exp.stamps_ns[0]) * 1e-9
-    return Reference(t=t, mass=math.nan if mass is None else mass, inertia=math.nan if inertia is None else inertia,
-                     z_c=centroid - exp.platform_position,
-                     z_i={a: exp.turret_positions[:, a - 1] - centroid for a in agents},
-                     omega=exp.platform_twist[:, 2], v_c=exp.platform_twist[:, :2])
-
-
 class TruthJoin:
     """truth.npz rows at the experiment's stamps, streamed (the truth may hold more stamps)."""
 
@@ -89,7 +65,7 @@ class TruthJoin:
 
 def mocap_row(sample, agents) -> ReferenceRow:
     """Thesis 3.4 for one sample: z_i and z_C from the motion-capture poses, omega and v_C
-    from the platform twist (mocap_reference, one row)."""
+    from the platform twist."""
     positions = np.array(sample.turret_positions)
     centroid = positions.mean(axis=0)
     px, py = sample.platform_position
@@ -124,6 +100,20 @@ class StreamAligner:
         return out
 
 
+def score_run(bag, platform, graph, scorer: RunScorer, reference, estimates_at) -> None:
+    """Stream the bag's samples into the scorer: estimates_at(sample) gives each agent's
+    estimate of that sample, reference(sample) what it is scored against."""
+    from rospo_estimator.io.experiment import iter_experiment
+    first = None
+    try:
+        for sample in iter_experiment(bag, platform, graph):
+            first = sample.stamp_ns if first is None else first
+            scorer.add((sample.stamp_ns - first) * 1e-9, estimates_at(sample), reference(sample))
+    except ValueError as exc:                # truth stamps that do not cover the bag's
+        from rospo_estimator.cli.common import _fail
+        _fail(str(exc))
+
+
 def write_run(scorer: RunScorer, out_dir, extra=None, plots=True) -> dict:
     """metrics.json (and plots) of a scored run."""
     out = Path(out_dir)
@@ -136,12 +126,6 @@ def write_run(scorer: RunScorer, out_dir, extra=None, plots=True) -> dict:
         columns, ref = scorer.plot_data()
         _plots(columns, ref, out)
     return metrics
-
-
-def align(estimates: list[Estimate], stamps_ns: np.ndarray) -> list[Estimate | None]:
-    """One row per experiment sample, None where the agent published nothing for it."""
-    by_stamp = {e.stamp_ns: e for e in estimates}
-    return [by_stamp.get(int(s)) for s in stamps_ns]
 
 
 def write_estimates(path, per_agent: dict[int, list[Estimate]]) -> None:
@@ -169,22 +153,6 @@ def _clean(value):
     if isinstance(value, list):
         return [_clean(v) for v in value]
     return value
-
-
-def evaluate(per_agent: dict[int, list[Estimate | None]], ref: Reference, out_dir, extra=None, plots=True) -> dict:
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    columns = {a: estimate_arrays(rows) for a, rows in per_agent.items()}
-    metrics = {"agents": {str(a): agent_metrics(columns[a], ref, a) for a in sorted(columns)},
-               "spread": {q: spread(columns, q) for q in ("mass", "inertia", "z_c")},
-               "reference": {"mass": ref.mass, "inertia": ref.inertia},
-               "samples": len(ref.t)}
-    if extra:
-        metrics.update(extra)
-    (out / "metrics.json").write_text(json.dumps(_clean(metrics), indent=2) + "\n")
-    if plots:
-        _plots(columns, ref, out)
-    return metrics
 
 
 def _scale_to_settled(ax, t: np.ndarray, series: np.ndarray) -> None:

@@ -42,7 +42,7 @@ def behind_warning(live: dict, last_estimates: dict) -> str | None:
             parts.append(f"agent {a} {100 * fraction:.1f} % ({missed} inputs missed, {lost} messages lost)")
     if not parts:
         return None
-    return ((f"rospo: warning: fell behind: " if behind else "rospo: note: lost on the way: ") + "; ".join(parts)
+    return (("rospo: warning: fell behind: " if behind else "rospo: note: lost on the way: ") + "; ".join(parts)
             + " (see their logs; while inputs are lost the fits bridge short gaps and pause on long ones)")
 
 
@@ -71,9 +71,8 @@ def play(bag, platform_path, graph_path, out, lockstep: bool, rate: float, args,
 
     from rospo_estimator.io import bags
     from rospo_estimator.nodes import player as player_mod
-    from rospo_estimator.io.experiment import iter_experiment
     from rospo_estimator.io.params import parse_overrides
-    from rospo_estimator.cli.report import StreamAligner, estimate_streams, summary_table, write_run
+    from rospo_estimator.cli.report import StreamAligner, estimate_streams, score_run, summary_table, write_run
     from rospo_estimator.scoring import RunScorer
 
     platform, graph = load_setup(bag, platform_path, graph_path)
@@ -167,13 +166,7 @@ def play(bag, platform_path, graph_path, out, lockstep: bool, rate: float, args,
     reference, mass, inertia, source = reference_stream(bag, platform, graph.agents, getattr(args, "truth", None))
     aligner = StreamAligner(estimate_streams(out / "estimates", graph.agents))
     scorer = RunScorer(graph.agents, total, mass, inertia)
-    first = None
-    try:
-        for sample in iter_experiment(bag, platform, graph):
-            first = sample.stamp_ns if first is None else first
-            scorer.add((sample.stamp_ns - first) * 1e-9, aligner.at(sample.stamp_ns), reference(sample))
-    except ValueError as exc:
-        _fail(str(exc))
+    score_run(bag, platform, graph, scorer, reference, lambda sample: aligner.at(sample.stamp_ns))
     cpu = {name: (cpu1.get(name, 0.0) - cpu0.get(name, 0.0)) / elapsed for name in cpu1}
     cpu["player"] = (own1 - own0) / elapsed           # this process: the bag out, the estimates in
     extra = {"mode": mode, "rate": rate, "reference_source": source, "samples_sent": stats.samples_sent,
