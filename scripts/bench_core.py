@@ -10,6 +10,7 @@ import tracemalloc
 
 import numpy as np
 
+from rospo_estimator import core
 from rospo_estimator.core.agent import AgentEstimator
 from rospo_estimator.core.graph import Graph
 from rospo_estimator.core.network import NetworkRunner
@@ -63,15 +64,11 @@ def step_costs(n: int, seconds: float) -> dict:
     graph = Graph.build(range(1, n + 1), sc.edges)
     params = EstimatorParams(num_agents=n, sample_time=1 / sc.rate_hz)
     samples = agent_samples(traj)
-    gc.collect()
-    tracemalloc.start()
-    before = tracemalloc.get_traced_memory()[0]
     agents = {a: AgentEstimator(a, graph.neighbors(a), params) for a in graph.agents}
     outbox = {}
     times = []
     fitting = []
     clock = time.perf_counter_ns
-    tracemalloc.stop()          # memory of the construction only; tracing would distort the timing
     gc.disable()
     for k, sample in enumerate(samples):
         new = {}
@@ -85,13 +82,7 @@ def step_costs(n: int, seconds: float) -> dict:
             new[a] = message
         outbox = new
     gc.enable()
-    tracemalloc.start()
-    base = tracemalloc.get_traced_memory()[0]
-    import copy
-    copy.deepcopy(agents[1])
-    per_agent_memory = tracemalloc.get_traced_memory()[0] - base
-    tracemalloc.stop()
-    del before
+    per_agent_memory = state_memory(graph, params, samples[: len(samples) // 2])
     sent = len(serialize_message(exchange_to_ros(outbox[1])))
     if not fitting:             # a long ring's centroid settles late: its fits had not started
         fitting = [math.nan]
@@ -100,6 +91,22 @@ def step_costs(n: int, seconds: float) -> dict:
             "p90_us": float(np.percentile(fitting, 90)) / 1e3, "p99_us": float(np.percentile(fitting, 99)) / 1e3,
             "bytes_sent": sent, "bytes_received": 2 * sent, "memory_kib": per_agent_memory / 1024,
             "steps": len(fitting)}
+
+
+def state_memory(graph: Graph, params: EstimatorParams, samples) -> float:
+    """Bytes a robot holds, its last message included, once its windows are full: a second run
+    under tracemalloc (which would distort the timing), its live total over n."""
+    gc.collect()
+    tracemalloc.start()
+    base = tracemalloc.get_traced_memory()[0]
+    net = NetworkRunner(graph, params)
+    for sample in samples:
+        net.step(sample)
+    gc.collect()
+    held = tracemalloc.get_traced_memory()[0] - base
+    tracemalloc.stop()
+    del net
+    return held / len(graph.agents)
 
 
 def main() -> None:
@@ -120,6 +127,7 @@ def main() -> None:
         print()
     print(f"Cost of one robot per step at fixed degree 2 (ring), {args.cost_seconds:g} s simulated at 100 Hz; "
           "median, mean and tails while the fits run, and the median before they start")
+    print("core: " + ("compiled by mypyc" if core.COMPILED else f"Python ({core.PYTHON_REASON})"))
     print(f"{'n':>4} {'median µs':>10} {'mean µs':>8} {'p90 µs':>8} {'p99 µs':>8} {'warm-up µs':>11} "
           f"{'bytes sent':>11} {'bytes recv':>11} {'memory KiB':>11}")
     for n in (int(s) for s in args.sizes.split(",")):

@@ -143,7 +143,7 @@ class AgentEstimator:
         for j, got in inbox.items():
             if got is None:
                 continue
-            for msg in (got,) if type(got) is ExchangeMessage else got:
+            for msg in (got,) if isinstance(got, ExchangeMessage) else got:
                 previous = latest.get(j)
                 if msg is None or msg is previous:
                     continue
@@ -223,7 +223,7 @@ class AgentEstimator:
         self._history.append((stamp, measurement.velocity))
 
         rates = self._step_edges(stamp)
-        self.omega = sum(rates) / len(rates) if rates else NAN
+        self.omega = sum(rates, 0.0) / len(rates) if rates else NAN
         omega = 0.0 if math.isnan(self.omega) else self.omega
         live = self._live(stamp)           # the neighbours still heard from, once per sample
         pairs = [pair for j, _ in live if (pair := self._paired(j)) is not None]
@@ -469,9 +469,9 @@ class AgentEstimator:
             return
         for j, msg in self._latest.items():      # one pass: this runs at every sample
             if stamp - msg.stamp_ns > self.timeout_ns:
-                if j not in gone and self.edges[j].position is not None:
-                    ex, ey = self.edges[j].position
-                    gone[j] = (z_i[0] - ex, z_i[1] - ey)
+                position = self.edges[j].position
+                if j not in gone and position is not None:
+                    gone[j] = (z_i[0] - position[0], z_i[1] - position[1])
                 continue
             for k, d in enumerate(msg.departed_ids):
                 if d not in gone and d != self.agent_id:
@@ -484,9 +484,15 @@ class AgentEstimator:
         the frame edge's direction (body-fixed, stage 2; turned by omega over the time between
         that edge's newest data and then, which live messages make non-zero), the more the
         faster that edge's ends move apart: near omega = 0 its direction is mostly noise."""
-        edge = self.edges[self._frame_edge]
-        lag = (stamp - self.ts_ns - self._edge_stamp.get(self._frame_edge, stamp - self.ts_ns)) * 1e-9
-        measured = rotate(edge.direction, omega * lag) if lag else edge.direction
+        frame_edge = self._frame_edge
+        if frame_edge is None:
+            raise RuntimeError("the body frame is asked for before its edge is chosen")
+        edge = self.edges[frame_edge]
+        direction = edge.direction
+        if direction is None:
+            raise RuntimeError("the body frame is asked for before its edge has a direction")
+        lag = (stamp - self.ts_ns - self._edge_stamp.get(frame_edge, stamp - self.ts_ns)) * 1e-9
+        measured = rotate(direction, omega * lag) if lag else direction
         if not self._frame_set:
             self._frame_set = True
             self._frame = measured
@@ -573,7 +579,8 @@ class AgentEstimator:
         if best is not None:
             best = (best[0], best[1], best[2] + 1, best[3]) if best[2] + 1 <= max_age else None
         me = (self.agent_id, self._session)
-        if own_body is not None and (better(own_std, 0, me) or own_std <= score(best[1], best[2])):
+        if own_body is not None and (best is None or better(own_std, 0, me)
+                                     or own_std <= score(best[1], best[2])):
             best = (own_body, own_std, 0, me)
         if self._frame_set and not math.isnan(self.omega):     # a relay is turned by our rate
             for _, msg in live:
@@ -669,7 +676,7 @@ class AgentEstimator:
         return bits
 
     def _message(self, k: int, stamp: int, velocity) -> ExchangeMessage:
-        edge_z = []
+        edge_z: list[float] = []
         for j in self.neighbors:
             position = self.edges[j].position
             edge_z.extend(position if position is not None else NAN2)

@@ -35,7 +35,7 @@ class AverageConsensus:
         own = self.flow
         pairs = [(f[0], f[1], f[2] if len(f) > 2 else own) for f in neighbor_flows]
         value = list(reference)
-        flow = []
+        flow: list[float] = []
         append = flow.append
         c = 0
         if len(pairs) == 2:

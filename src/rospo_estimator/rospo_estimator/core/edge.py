@@ -39,7 +39,8 @@ class EdgeEstimator:
         self.settled = False
         self._integral = (0.0, 0.0)            # running integral of z_ij dot (trapezoid)
         self._last_rate: Vec | None = None
-        self._history = deque(maxlen=window_samples + 1)   # (e, integral) of consecutive excited samples
+        # (e, integral) of consecutive excited samples
+        self._history: deque[tuple[Vec, Vec]] = deque(maxlen=window_samples + 1)
         self._suu = 0.0                        # least squares sums for theta = 1/L
         self._sue = 0.0
         self._settle_ref = math.nan
@@ -49,9 +50,10 @@ class EdgeEstimator:
     @property
     def position(self) -> Vec | None:
         """z_ij = p_i - p_j once the length has settled, else None."""
-        if not self.settled:
+        direction = self.direction
+        if not self.settled or direction is None:
             return None
-        return (self.length * self.direction[0], self.length * self.direction[1])
+        return (self.length * direction[0], self.length * direction[1])
 
     @property
     def signed_length(self) -> float:
@@ -78,8 +80,8 @@ class EdgeEstimator:
             dx, dy = rx - last[0], ry - last[1]
             self._noise2 += _NOISE_GAIN * (0.5 * (dx * dx + dy * dy) - self._noise2)
         floor = max(self.threshold, 3.0 * math.sqrt(self._noise2))
-        predicted = None
-        measured = None
+        predicted: Vec | None = None
+        measured: Vec | None = None            # set exactly when the edge is excited
         if self.direction is not None:
             angle = self.omega * self.ts * samples
             c, sn = math.cos(angle), math.sin(angle)
@@ -112,11 +114,11 @@ class EdgeEstimator:
             self._integral = (self._integral[0] + half * (rx + last[0]),
                               self._integral[1] + half * (ry + last[1]))
         self._last_rate = rate
-        if self.excited:
+        if measured is not None:
             # The length fits the measured direction (turned to agree with the filtered one),
             # not the filtered one: the low-pass shrinks e(t) - e(t-W) when omega varies, by
             # 0.3-0.6 % at 50 Hz, and the windowed least squares averages the noise anyway.
-            self._history.append((measured or self.direction, self._integral))
+            self._history.append((measured, self._integral))
             if len(self._history) > self.window:
                 self._fit_length()
 

@@ -51,10 +51,11 @@ class NestedLeastSquares:
         self.b = [0.0] * dimension
         self.yy = 0.0
         self.count = 0.0
+        self.fit: Fit | None = None        # the latest solve's, kept by queue()
 
-    def queue(self, rows, ys) -> "Fit | None | bool":
+    def queue(self, rows, ys) -> bool:
         """Hold rows until `batch` of them are in, then add them in one update and solve.
-        Returns the new Fit (or None if nothing is identified yet) after a solve, else False."""
+        True after a solve: `fit` is then the new Fit (None if nothing is identified yet)."""
         self._pending_phi.extend(rows)
         self._pending_y.extend(ys)
         if len(self._pending_y) < self.batch:
@@ -62,7 +63,8 @@ class NestedLeastSquares:
         self.add(self._pending_phi, self._pending_y)
         self._pending_phi.clear()
         self._pending_y.clear()
-        return self.solve()
+        self.fit = self.solve()
+        return True
 
     def add(self, phi, y) -> None:
         """Rows phi (k rows of p) and observations y (k), oldest first."""
@@ -152,7 +154,7 @@ class NestedLeastSquares:
         """The smallest model the data do not reject in favour of a larger one; None before
         every column of the smallest model has been excited."""
         usable, scale, norm, chol = self._factor(self.models[-1])
-        forward = []
+        forward: list[float] = []
         for i in range(usable):            # L y = b / scale: its leading entries serve every model
             s = self.b[i] / scale[i]
             ci = chol[i]
@@ -160,7 +162,7 @@ class NestedLeastSquares:
                 s -= ci[t] * forward[t]
             forward.append(s / ci[i])
         independent = self.count / self.kappa
-        chosen = None
+        chosen: tuple[int, list[float], float] | None = None
         for q in self.models:
             if q > usable:
                 break
@@ -202,6 +204,6 @@ class NestedLeastSquares:
                 for t in range(j, q):
                     s += inv_l[t][i] * inv_l[t][j]
                 cov[i][j] = cov[j][i] = c * s / (scale[i] * scale[j])
-        theta = tuple(theta_q) + (0.0,) * (p - q)
+        theta_full = tuple(theta_q) + (0.0,) * (p - q)
         excitation = float(np.linalg.eigvalsh(np.array([row[:q] for row in norm[:q]]))[0])
-        return Fit(theta, tuple(map(tuple, cov)), q, excitation, math.sqrt(rss / max(self.count, 1.0)), self.count)
+        return Fit(theta_full, tuple(map(tuple, cov)), q, excitation, math.sqrt(rss / max(self.count, 1.0)), self.count)

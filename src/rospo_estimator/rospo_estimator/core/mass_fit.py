@@ -27,7 +27,7 @@ class MassFit:
                                      rows_per_window=2 * window_samples / stride, f_critical=f_critical,
                                      batch=2 * solve_every)
         self.window = WindowedIntegrals(6, window_samples, stride)
-        self._last = None
+        self._last: tuple[float, float, float, float] | None = None
         self.fit: Fit | None = None
 
     def gap(self) -> None:
@@ -51,9 +51,8 @@ class MassFit:
         if row is None:
             return
         (dvx, dvy), (fx, fy, wx, wy, sx, sy) = row
-        fit = self.ls.queue(((dvx, wx, sx), (dvy, wy, sy)), (fx, fy))      # two rows (x and y) per window
-        if fit is not False:
-            self.fit = fit
+        if self.ls.queue(((dvx, wx, sx), (dvy, wy, sy)), (fx, fy)):      # two rows (x and y) per window
+            self.fit = self.ls.fit
 
     @property
     def mass(self) -> float:

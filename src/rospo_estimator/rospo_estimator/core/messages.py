@@ -83,7 +83,7 @@ class ExchangeMessage:
         # NaN and inf survive a sum (one C loop instead of a check per value); a sum that
         # overflows holds values no load has, and is refused as well. It runs for every
         # message received, so no generator: map() over a builtin.
-        if not math.isfinite(sum(self.velocity) + sum(self.centroid) + sum(self.flow)):
+        if not math.isfinite(sum(self.velocity, 0.0) + sum(self.centroid, 0.0) + sum(self.flow, 0.0)):
             return "non-finite value"
         if len(self.edge_z) != 2 * len(self.edge_ids):
             return "edge_z does not match edge_ids"
@@ -93,7 +93,7 @@ class ExchangeMessage:
             return "infinite value"
         if self.degree < 1:
             return "degree below 1"
-        if len(self.departed_z) != 2 * len(self.departed_ids) or not math.isfinite(sum(self.departed_z)):
+        if len(self.departed_z) != 2 * len(self.departed_ids) or not math.isfinite(sum(self.departed_z, 0.0)):
             return "departed_z does not match departed_ids"
         if self.team_age < 0 or self.converged_age < 0 or self.com_age < 0 or self.com_session < 0:
             return "negative team_age, converged_age, com_age or com_session"

@@ -27,7 +27,7 @@ class RotationFit:
                                      rows_per_window=window_samples / stride, f_critical=f_critical,
                                      batch=solve_every)
         self.window = WindowedIntegrals(5, window_samples, stride)
-        self._last = None                          # (omega, u, s(omega)) at the previous sample
+        self._last: tuple[float, tuple[float, float], float] | None = None   # (omega, u, s(omega)) at the previous sample
         self.fit: Fit | None = None
         self._com_std = math.nan
 
@@ -52,9 +52,8 @@ class RotationFit:
         if row is None:
             return
         (d_omega,), (g1, g2, w, sg, eta) = row
-        fit = self.ls.queue(((d_omega, -g1, -g2, w, sg),), (eta,))
-        if fit is not False:
-            self.fit = fit
+        if self.ls.queue(((d_omega, -g1, -g2, w, sg),), (eta,)):
+            fit = self.fit = self.ls.fit
             self._com_std = math.nan if fit is None else math.sqrt(_largest_eigenvalue(fit.covariance, 1))
 
     # -- results ------------------------------------------------------------------------------
