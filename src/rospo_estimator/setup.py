@@ -26,8 +26,12 @@ if building and os.environ.get("ROSPO_PURE_PYTHON", "") in ("", "0"):
     except ImportError:
         print("rospo_estimator: mypyc is not installed; the core stays pure Python", file=sys.stderr)
     else:
+        # Its C files go where the build goes (colcon passes the place), not beside the sources.
+        build_base = next((args[i + 1] for i, arg in enumerate(args[:-1])
+                           if arg in ("--build-base", "--build-directory", "-b")), "build")
         ext_modules = mypycify(["--ignore-missing-imports", *sources], opt_level="3",
-                               separate=[(sources, GROUP.removesuffix("__mypyc"))])
+                               separate=[(sources, GROUP.removesuffix("__mypyc"))],
+                               target_dir=os.path.join(build_base, "mypyc"))
 
 
 class BuildExtWithManifest(build_ext):

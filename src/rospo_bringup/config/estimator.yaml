@@ -17,6 +17,7 @@
     mass_window: 3.0
     rotation_memory: 60.0
     mass_memory: 60.0
+    mass_row_com_std: 0.006
     fit_row_period: 0.02
     fit_solve_period: 0.1
     friction_f_critical: 10.0

@@ -92,6 +92,32 @@ def test_mass_fit_with_friction_and_without():
             assert est.fit.columns == 1 and est.friction == (0.0, 0.0)
 
 
+def test_mass_rows_weighted_by_how_well_z_c_was_known():
+    """v_C = v_i - omega Q (z_i + z_C): while the team's z_C is still centimetres off, the v_C
+    the fit sees carries omega Q times that error. Rows from then must not bias the mass for the
+    fit's whole memory: told the z_C std, the fit weights them down."""
+    m = 6.2
+    results = {}
+    for told in (False, True):
+        est = MassFit(TS, 300, 2, 60.0, "auto")
+        v, yaw = [0.1, 0.0], 0.0
+        for k in range(9000):
+            t = k * TS
+            omega = 0.8 + 0.5 * math.sin(0.3 * t)
+            yaw += omega * TS
+            push = 1.0 + 0.8 * math.sin(0.7 * t)            # a push turning with the load
+            f = (push * math.cos(yaw), push * math.sin(yaw))
+            err = 0.06 * math.exp(-t / 8.0)                 # z_C error, m, body-fixed direction
+            ex, ey = err * math.cos(yaw + 1.0), err * math.sin(yaw + 1.0)
+            seen = (v[0] + omega * ey, v[1] - omega * ex)   # v_C - omega Q e
+            est.step(seen, f, 1, err + 0.001 if told else 0.0)
+            for i in (0, 1):
+                v[i] += TS * f[i] / m
+        results[told] = abs(est.mass / m - 1.0)
+    assert results[True] < 0.003
+    assert results[False] > 3 * results[True]           # the check can fail: unweighted is biased
+
+
 def test_no_fit_without_excitation():
     """A load that does not move identifies nothing: no number, rather than a wrong one."""
     est = MassFit(TS, 100, 2, math.inf)

@@ -80,7 +80,7 @@ class AgentEstimator:
                           p.rotation_friction, solve_every, p.friction_f_critical)
         self.rotation: RotationFit | None = None
         self.mass = MassFit(p.sample_time, p.samples(p.mass_window), stride, p.mass_memory, p.mass_friction,
-                            solve_every, p.friction_f_critical)
+                            solve_every, p.friction_f_critical, p.mass_row_com_std)
         self._wrench_history: deque[tuple[tuple[float, float], float]] = deque(maxlen=max(2, p.fit_input_delay + 1))
         self._frame_edge: int | None = None   # the neighbour whose edge direction is the body frame
         self._frame = (1.0, 0.0)
@@ -544,7 +544,8 @@ class AgentEstimator:
         if paused or self._gap > _BRIDGE_SAMPLES:
             self.mass.gap()
             return z_c
-        self.mass.step(self._com_velocity(omega, z_i, z_c, velocity), self._wrench_history[-2][0], self._gap)
+        self.mass.step(self._com_velocity(omega, z_i, z_c, velocity), self._wrench_history[-2][0], self._gap,
+                       self._com[1])
         if self.mass.fit is not own.mass_fit:
             own.refresh_mass(self.mass, p)
             self._share(own)

@@ -19,8 +19,10 @@ MODELS = {"none": (1,), "viscous": (2,), "viscous_coulomb": (3,), "auto": (1, 2,
 
 class MassFit:
     def __init__(self, sample_time: float, window_samples: int, stride: int, memory: float,
-                 friction: str = "auto", solve_every: int = 5, f_critical: float = 10.0):
+                 friction: str = "auto", solve_every: int = 5, f_critical: float = 10.0,
+                 com_std_floor: float = 0.006):
         self.ts = sample_time
+        self.com_std_floor = com_std_floor
         # Two rows (x and y) per window.
         self.ls = NestedLeastSquares(3, MODELS[friction],
                                      memory_rows=2 * memory / (sample_time * stride),
@@ -34,8 +36,15 @@ class MassFit:
         self.window.reset()
         self._last = None
 
-    def step(self, velocity, force, samples: int = 1) -> None:
-        """v_C at the end of an interval over which the net force was held."""
+    def step(self, velocity, force, samples: int = 1, com_std: float = 0.0) -> None:
+        """v_C at the end of an interval over which the net force was held; com_std, the
+        standard deviation of the z_C that v_C was computed with.
+
+        A row is weighted by how well z_C was known at both ends of its window,
+        min(1, (com_std_floor / std)^2) (EstimatorParams.mass_row_com_std): v_C = v_i - omega Q (z_i + z_C) carries z_C's error
+        into every row, and rows from the first seconds, when z_C may still be centimetres
+        off, would otherwise bias the mass for as long as the fit remembers them (a CoM
+        33 cm off, noise-free: 1.4 % off after 35 s of good rows; weighted: 0.3 %)."""
         vx, vy = velocity
         speed = math.hypot(vx, vy)
         k = smooth_sign(speed, SPEED_EPS) / speed if speed > 0.0 else 0.0
@@ -46,12 +55,16 @@ class MassFit:
             return
         h = self.ts * samples
         half = 0.5 * h
-        row = self.window.push((vx, vy), (h * force[0], h * force[1], half * (last[0] + vx), half * (last[1] + vy),
-                                          half * (last[2] + now[2]), half * (last[3] + now[3])))
+        row = self.window.push((vx, vy, com_std), (h * force[0], h * force[1], half * (last[0] + vx),
+                                                   half * (last[1] + vy), half * (last[2] + now[2]),
+                                                   half * (last[3] + now[3])))
         if row is None:
             return
-        (dvx, dvy), (fx, fy, wx, wy, sx, sy) = row
-        if self.ls.queue(((dvx, wx, sx), (dvy, wy, sy)), (fx, fy)):      # two rows (x and y) per window
+        (dvx, dvy, d_std), (fx, fy, wx, wy, sx, sy) = row
+        std = max(com_std, com_std - d_std)
+        floor = self.com_std_floor     # w, the square root of the weight; 0 for an unknown std
+        w = 1.0 if std <= floor else (floor / std if std < math.inf else 0.0)
+        if self.ls.queue(((w * dvx, w * wx, w * sx), (w * dvy, w * wy, w * sy)), (w * fx, w * fy)):
             self.fit = self.ls.fit
 
     @property

@@ -50,6 +50,9 @@ class EstimatorParams:
     # consensus estimates were still settling, fade out.
     rotation_memory: float = 60.0
     mass_memory: float = 60.0
+    # Stage 11's rows carry the error of the z_C that v_C was computed with: a row whose z_C
+    # std was above this (m) is weighted down by (this / std)^2 (inf: every row alike).
+    mass_row_com_std: float = 0.006
     # One row every fit_row_period s, one solve every fit_solve_period s.
     fit_row_period: float = 0.02
     fit_solve_period: float = 0.1
@@ -89,7 +92,7 @@ class EstimatorParams:
             if getattr(self, name) not in FRICTION_MODELS:
                 raise ValueError(f"{name} must be one of {FRICTION_MODELS}, got {getattr(self, name)!r}")
         for name in ("com_hold_time", "rotation_window", "mass_window", "rotation_memory", "mass_memory",
-                     "fit_row_period", "fit_solve_period"):
+                     "mass_row_com_std", "fit_row_period", "fit_solve_period"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be positive, got {getattr(self, name)}")
         if not 0.0 < self.consensus_gain <= 1.0:
