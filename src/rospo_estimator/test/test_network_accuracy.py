@@ -220,3 +220,29 @@ def test_a_robot_that_dies_leaves_the_others_holding_their_values():
                 assert np.isnan(e.z_c).all() and np.isnan(e.z_i).all() and np.isnan(e.omega)
             else:
                 assert np.hypot(*(np.array(e.z_c) - ref.z_c[k])) < com_offset("rospo_noisy") / 3, (k, a)
+
+
+def test_a_robot_that_starts_late_joins_and_the_team_then_estimates():
+    """Robot 3 of four starts 20 s after the others (a member of the graph brought up late).
+    Until it runs, the others cannot know the totals and publish no m, J or z_C (NaN, not a
+    number of three robots' forces); once it runs, it settles like a restarted robot and every
+    robot reaches the noisy scenario's accuracy by the end of the same 120 s run."""
+    traj = simulated("rospo_noisy").scenario.with_(duration=120.0)
+    from rospo_estimator.sim.platform import PlatformSimulator
+    traj = PlatformSimulator(traj).run()
+    sc = traj.scenario
+    graph = Graph.build(range(1, 5), sc.edges)
+    net = NetworkRunner(graph, EstimatorParams(num_agents=4, sample_time=1 / sc.rate_hz))
+    net.kill(3)
+    joins = int(20 * sc.rate_hz)
+    for k, sample in enumerate(agent_samples(traj)):
+        if k == joins:
+            net.restart(3)
+        estimates = net.step(sample)
+        if k < joins:
+            assert estimates[3] is None
+            for a in (1, 2, 4):
+                assert np.isnan([estimates[a].mass, estimates[a].inertia, *estimates[a].z_c]).all(), (k, a)
+    for a, e in estimates.items():
+        assert abs(e.mass / sc.mass - 1) < 0.01 and abs(e.inertia / sc.inertia - 1) < 0.01, (a, e)
+        assert np.hypot(*np.subtract(e.z_c, traj.z_c[-1])) < max(0.005, sc.com_offset / 3), a
