@@ -41,9 +41,18 @@ class _Quantity:
         self.outside_at_end = True
         self.ever_outside = False
         self.inside_since: float | None = None
+        self.published = 0                          # samples with a value (not NaN), whole run
+        self.worst = (math.nan, math.nan)           # (largest error of a published value, at t)
+        self.beyond_band = 0                        # published values off by more than the band
 
     def add(self, t: float, value, error: float, in_tail: bool) -> None:
         self.last, self.last_error = value, error
+        if math.isfinite(error):
+            self.published += 1
+            if not error <= self.worst[0]:          # true while worst is NaN
+                self.worst = (error, t)
+            if error > self.band:
+                self.beyond_band += 1
         if in_tail:
             self.tail_count += 1
             if math.isfinite(error):
@@ -56,6 +65,12 @@ class _Quantity:
         else:                                       # NaN counts as outside
             self.outside_at_end = True
             self.ever_outside = True
+
+    def published_result(self, samples: int, t0: float) -> dict:
+        """What was published at all, over the whole run: a number is a claim."""
+        return {"fraction": self.published / max(1, samples), "worst_error": self.worst[0],
+                "worst_at_s": self.worst[1] - t0 if self.published else math.nan,
+                "beyond_lab_target": self.beyond_band}
 
     def result(self, t0: float) -> dict:
         converge = None if self.outside_at_end else (self.inside_since if self.ever_outside else t0)
@@ -121,7 +136,12 @@ class RunScorer:
         return {"agents": {str(a): {name: q.result(t0) for name, q in self._q[a].items()} for a in self.agents},
                 "spread": {name: spread(finals, name) for name in ("mass", "inertia", "z_c")},
                 "reference": {"mass": self.mass, "inertia": self.inertia},
-                "samples": self.count}
+                "samples": self.count,
+                # Per agent, m, J, z_C: the share of samples with a value, the largest error of
+                # any value published (and when), how many were off by more than the lab
+                # targets (5 %, 5 %, 2 cm). NaN is "not ready"; a number is a claim.
+                "published": {str(a): {name: self._q[a][name].published_result(self.count, t0)
+                                       for name in ("mass", "inertia", "z_c")} for a in self.agents}}
 
     def plot_data(self) -> tuple[dict[int, dict[str, np.ndarray]], Reference]:
         """The kept samples as evaluation.estimate_arrays columns and a Reference, for the plots."""

@@ -60,6 +60,13 @@ def test_streamed_scores_equal_the_whole_run_scores(restart_at):
     for q in ("mass", "inertia", "z_c"):
         assert streamed["spread"][q] == pytest.approx(spread(columns, q), nan_ok=True)
     assert streamed["samples"] == n
+    for a in graph.agents:                 # every value published counts, not only the last third
+        err = np.abs(columns[a]["mass"] / ref.mass - 1.0)
+        got = streamed["published"][str(a)]["mass"]
+        assert got["fraction"] == pytest.approx(np.mean(np.isfinite(err)))
+        shown = err[np.isfinite(err)]
+        assert got["worst_error"] == pytest.approx(shown.max() if shown.size else np.nan, nan_ok=True)
+        assert got["beyond_lab_target"] == int(np.sum(err > 0.05))
     kept, kept_ref = scorer.plot_data()
     assert len(kept_ref.t) <= 501 and kept_ref.t[-1] == ref.t[-1]      # every k-th sample and the last
     assert np.array_equal(kept[1]["mass"][-1:], columns[1]["mass"][-1:], equal_nan=True)
