@@ -246,3 +246,26 @@ def test_a_robot_that_starts_late_joins_and_the_team_then_estimates():
     for a, e in estimates.items():
         assert abs(e.mass / sc.mass - 1) < 0.01 and abs(e.inertia / sc.inertia - 1) < 0.01, (a, e)
         assert np.hypot(*np.subtract(e.z_c, traj.z_c[-1])) < max(0.005, sc.com_offset / 3), a
+
+
+def test_a_neighbour_ahead_of_us_never_makes_an_age_negative():
+    """Live, a neighbour can handle sample k+3 before we handle k: the z_C it relays is then
+    'from the future'. Its age must not go below 0 (ages are unsigned on the wire: a negative
+    one made rclpy's publish fail with a SystemError, killing the agent, in a 6-robot live run)."""
+    import dataclasses
+    traj = simulated("rospo_noisy")
+    sc = traj.scenario
+    graph = Graph.build(range(1, 5), sc.edges)
+    net = NetworkRunner(graph, EstimatorParams(num_agents=4, sample_time=1 / sc.rate_hz))
+    samples = agent_samples(traj)
+    at = int(45 * sc.rate_hz)
+    for sample in samples[:at]:
+        net.step(sample)
+    j = graph.neighbors(1)[0]
+    ts_ns = round(1e9 / sc.rate_hz)
+    ahead = dataclasses.replace(net.messages[j], stamp_ns=net.messages[j].stamp_ns + 3 * ts_ns,
+                                sample=net.messages[j].sample + 3, com_age=0, com_std=1e-6)
+    agent = net.agents[1]
+    message, estimate = agent.step(samples[at][1], {j: ahead})
+    assert message.com_age >= 0 and message.problem() is None
+    assert estimate.rejected_messages == 0

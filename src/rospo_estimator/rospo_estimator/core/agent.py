@@ -589,7 +589,9 @@ class AgentEstimator:
                 if not std >= 0.0:                              # NaN: it knows none
                     continue
                 lag = stamp - msg.stamp_ns
-                age = msg.com_age + round(lag / self.ts_ns)
+                # Live, a neighbour can be ahead of us (lag < 0): its value is not younger
+                # than when it was fitted, and an age is sent as an unsigned integer.
+                age = max(0, msg.com_age + round(lag / self.ts_ns))
                 source = (msg.com_source, msg.com_session)
                 if age > max_age or not better(std, age, source):
                     continue
