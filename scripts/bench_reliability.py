@@ -107,12 +107,13 @@ def row(name: str, m: dict) -> str:
              f"{live['latency_median_ms']:.1f} / {live['latency_p99_ms']:.0f} ms" if per else "—",
              (f"bridge {cpu.get('bridge', 0):.2f}, agents {min(agent_cpu):.2f}-{max(agent_cpu):.2f}, "
               f"player {cpu.get('player', 0):.2f}") if agent_cpu else "—"]
-    for q in QUANTITIES:
-        finals = [agents[a][q]["final_error"] for a in agents]
-        tails = [agents[a][q]["rms_error_last_third"] for a in agents]
-        worst_final = max(finals) if all(x == x for x in finals) else float("nan")    # NaN: some agent has none
-        worst_tail = max(tails) if all(x == x for x in tails) else float("nan")
-        cells.append(f"{_err(q, worst_final)} / {_err(q, worst_tail)}")
+    for q in QUANTITIES:          # worst agent among those with a value; (k/n) when not all have one
+        finals = [x for x in (agents[a][q]["final_error"] for a in agents) if x == x]
+        tails = [x for x in (agents[a][q]["rms_error_last_third"] for a in agents) if x == x]
+        cell = f"{_err(q, max(finals, default=float('nan')))} / {_err(q, max(tails, default=float('nan')))}"
+        if finals and len(finals) < len(agents):
+            cell += f" ({len(finals)}/{len(agents)})"
+        cells.append(cell)
     published = m.get("published", {})
     shares = [published[a][q]["fraction"] for a in published for q in QUANTITIES]
     worst = {q: max((published[a][q]["worst_error"] for a in published if published[a][q]["worst_error"] == published[a][q]["worst_error"]),

@@ -56,6 +56,8 @@ def judge(sc: Scenario, **params) -> dict:
             "ready_last_third": float(np.mean(np.isfinite(t_err))),
             "converged_last_third": float(np.mean(flagged[tail])),
             "converged_wrong": int(np.sum(flagged & ~(err <= wrong))),
+            # A number is a claim: values published (not NaN) off by more than the lab targets.
+            "published_wrong": int(np.sum(np.isfinite(err) & (err > wrong))),
             "diverged": bool(np.nanmax(t_err, initial=0.0) / scale > DIVERGED),
             "settle_s": _settle_time(inside, traj.t),
             "within_target": bool(np.all(np.isfinite(rms)) and np.max(rms) <= tgt),
