@@ -1,3 +1,4 @@
+import importlib.util
 import json
 import os
 import sys
@@ -8,11 +9,16 @@ from setuptools.command.build_ext import build_ext
 
 package_name = "rospo_estimator"
 here = Path(__file__).resolve().parent
-sys.path.insert(0, str(here))
-from rospo_estimator.core.native import COMPILED_MODULES, GROUP, MANIFEST, source_digest  # noqa: E402
+# core/native.py by its path: importing the package would run its choice of core (and, after an
+# edit, say on stderr that the old build is stale) inside the build itself.
+_spec = importlib.util.spec_from_file_location("_rospo_native", here / "rospo_estimator" / "core" / "native.py")
+native = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(native)
+COMPILED_MODULES, GROUP, MANIFEST, source_digest = (native.COMPILED_MODULES, native.GROUP, native.MANIFEST,
+                                                    native.source_digest)
 
 # The estimator's per-sample modules compiled by mypyc: the same source, run as C (about
-# 2.4 times faster; the outputs are bitwise those of the Python). Without mypyc, or with
+# twice as fast; the outputs are bitwise those of the Python). Without mypyc, or with
 # ROSPO_PURE_PYTHON=1, the package is the Python source alone.
 sources = [f"rospo_estimator/core/{name}.py" for name in COMPILED_MODULES]
 ext_modules = []
