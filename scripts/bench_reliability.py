@@ -10,7 +10,6 @@ a one-hour bag run offline (peak memory, wall time). Figures only, no asserts.""
 import argparse
 import json
 import os
-import resource
 import subprocess
 import sys
 import tempfile
@@ -28,7 +27,7 @@ def experiment(kind: str, duration: float, where: Path) -> Path:
     scenarios = {"6@200": lambda: ring_scenario(6, duration=duration).with_(rate_hz=200.0),
                  "4@500": lambda: ROSPO_NOISY.with_(rate_hz=500.0, duration=duration),
                  "4@100": lambda: ROSPO_NOISY.with_(duration=duration)}
-    out = where / kind.replace("@", "_at_")
+    out = where / f"{kind.replace('@', '_at_')}_{duration:g}s"
     if not out.exists():
         write_experiment(PlatformSimulator(scenarios[kind]()).run(), out)
     return out
@@ -62,30 +61,29 @@ def play(exp: Path, out: Path, domain: int, *options: str, busy: int = 0) -> dic
     return metrics
 
 
+# The child's own peak: RUSAGE_CHILDREN of this process would also hold every play before it.
+PEAK_RSS = r"""
+import resource, subprocess, sys
+run = subprocess.run(sys.argv[1:], capture_output=True, text=True)
+sys.stderr.write(run.stderr)
+print(resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss)
+sys.exit(run.returncode)
+"""
+
+
 def offline_hour(where: Path) -> dict:
-    """One hour of the bundled platform at 100 Hz through `offline`, in a child: its peak RSS."""
-    exp = experiment_long(where)
+    """One hour of the bundled platform at 100 Hz through `offline`: wall time, peak RSS."""
+    exp = experiment("4@100", 3600.0, where)
     out = where / "hour_run"
     started = time.perf_counter()
     cmd = [sys.executable, "-m", "rospo_estimator.cli", "offline", str(exp / "bag"), "--platform",
            str(exp / "platform.yaml"), "--graph", str(exp / "graph.yaml"), "--out", str(out), "--no-plots"]
-    run = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT)
+    run = subprocess.run([sys.executable, "-c", PEAK_RSS, *cmd], capture_output=True, text=True, cwd=ROOT)
     wall = time.perf_counter() - started
-    peak = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
     if run.returncode != 0:
-        return {"error": run.stderr.strip().splitlines()[-1]}
+        return {"error": (run.stderr.strip().splitlines() or ["exit code %d" % run.returncode])[-1]}
     metrics = _nan_for_null(json.loads((out / "metrics.json").read_text()))
-    return {"wall_s": wall, "peak_mb": peak, "metrics": metrics}
-
-
-def experiment_long(where: Path) -> Path:
-    from rospo_estimator.io.experiment import write_experiment
-    from rospo_estimator.sim.platform import PlatformSimulator
-    from rospo_estimator.sim.scenario import ROSPO_NOISY
-    out = where / "hour"
-    if not out.exists():
-        write_experiment(PlatformSimulator(ROSPO_NOISY.with_(duration=3600.0)).run(), out)
-    return out
+    return {"wall_s": wall, "peak_mb": int(run.stdout.split()[-1]) / 1024, "metrics": metrics}
 
 
 def _err(q: str, x) -> str:

@@ -47,15 +47,15 @@ class _Quantity:
 
     def add(self, t: float, value, error: float, in_tail: bool) -> None:
         self.last, self.last_error = value, error
+        if in_tail:
+            self.tail_count += 1
         if math.isfinite(error):
             self.published += 1
             if not error <= self.worst[0]:          # true while worst is NaN
                 self.worst = (error, t)
             if error > self.band:
                 self.beyond_band += 1
-        if in_tail:
-            self.tail_count += 1
-            if math.isfinite(error):
+            if in_tail:
                 self.tail_finite += 1
                 self.tail_sum2 += error * error
         if error <= self.band:

@@ -30,7 +30,6 @@ class MassFit:
                                      batch=2 * solve_every)
         self.window = WindowedIntegrals(6, window_samples, stride)
         self._last: tuple[float, float, float, float] | None = None
-        self.fit: Fit | None = None
 
     def gap(self) -> None:
         self.window.reset()
@@ -41,10 +40,11 @@ class MassFit:
         standard deviation of the z_C that v_C was computed with.
 
         A row is weighted by how well z_C was known at both ends of its window,
-        min(1, (com_std_floor / std)^2) (EstimatorParams.mass_row_com_std): v_C = v_i - omega Q (z_i + z_C) carries z_C's error
-        into every row, and rows from the first seconds, when z_C may still be centimetres
-        off, would otherwise bias the mass for as long as the fit remembers them (a CoM
-        33 cm off, noise-free: 1.4 % off after 35 s of good rows; weighted: 0.3 %)."""
+        min(1, (com_std_floor / std)^2) (EstimatorParams.mass_row_com_std):
+        v_C = v_i - omega Q (z_i + z_C) carries z_C's error into every row, and rows from the
+        first seconds, when z_C may still be centimetres off, would otherwise bias the mass for
+        as long as the fit remembers them (a CoM 33 cm off, noise-free: 1.4 % off after 35 s of
+        good rows; weighted: 0.3 %)."""
         vx, vy = velocity
         speed = math.hypot(vx, vy)
         k = smooth_sign(speed, SPEED_EPS) / speed if speed > 0.0 else 0.0
@@ -64,8 +64,12 @@ class MassFit:
         std = max(com_std, com_std - d_std)
         floor = self.com_std_floor     # w, the square root of the weight; 0 for an unknown std
         w = 1.0 if std <= floor else (floor / std if std < math.inf else 0.0)
-        if self.ls.queue(((w * dvx, w * wx, w * sx), (w * dvy, w * wy, w * sy)), (w * fx, w * fy)):
-            self.fit = self.ls.fit
+        self.ls.queue(((w * dvx, w * wx, w * sx), (w * dvy, w * wy, w * sy)), (w * fx, w * fy))
+
+    @property
+    def fit(self) -> Fit | None:
+        """The latest solve (None before the data identify anything)."""
+        return self.ls.fit
 
     @property
     def mass(self) -> float:

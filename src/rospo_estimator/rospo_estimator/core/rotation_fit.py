@@ -28,7 +28,6 @@ class RotationFit:
                                      batch=solve_every)
         self.window = WindowedIntegrals(5, window_samples, stride)
         self._last: tuple[float, tuple[float, float], float] | None = None   # (omega, u, s(omega)) at the previous sample
-        self.fit: Fit | None = None
         self._com_std = math.nan
 
     def gap(self) -> None:
@@ -53,10 +52,15 @@ class RotationFit:
             return
         (d_omega,), (g1, g2, w, sg, eta) = row
         if self.ls.queue(((d_omega, -g1, -g2, w, sg),), (eta,)):
-            fit = self.fit = self.ls.fit
+            fit = self.ls.fit
             self._com_std = math.nan if fit is None else math.sqrt(_largest_eigenvalue(fit.covariance, 1))
 
     # -- results ------------------------------------------------------------------------------
+    @property
+    def fit(self) -> Fit | None:
+        """The latest solve (None before the data identify anything)."""
+        return self.ls.fit
+
     @property
     def inertia(self) -> float:
         return float(self.fit.theta[0]) if self.fit is not None else math.nan
