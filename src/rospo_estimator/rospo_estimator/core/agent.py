@@ -641,10 +641,11 @@ class AgentEstimator:
             aw, aj, ajs, amw, am, ams = mean[3:3 + len(_AGREED)]
             bound = self.params.publish_relative_std
             # A transient of the average (a robot's weight changing at once) can give a value
-            # that is not physical, or one less sure than the publishing bound: then our own.
-            if aw > floor and aj > 0.0 and ajs <= bound * aj:
+            # that is not physical (a std not above 0 too), or one less sure than the publishing bound:
+            # then our own.
+            if aw > floor and aj > 0.0 and 0.0 < ajs <= bound * aj:
                 inertia, inertia_std = aj / aw, ajs / aw
-            if amw > floor and am > 0.0 and ams <= bound * am:
+            if amw > floor and am > 0.0 and 0.0 < ams <= bound * am:
                 mass, mass_std = am / amw, ams / amw
             if not (math.isnan(inertia) and math.isnan(mass)):
                 self._last_agreed = (inertia, inertia_std, mass, mass_std)
