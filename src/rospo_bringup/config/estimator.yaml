@@ -27,6 +27,10 @@
     publish_com_std: 0.05
     converged_relative_std: 0.015
     converged_com_std: 0.006
+    converged_hold: 5.0
+    publish_steady_relative: 0.05
+    publish_steady_com: 0.02
+    publish_hold: 5.0
     min_excitation: 0.001
     com_hold_time: 30.0
     neighbor_timeout: 0.5

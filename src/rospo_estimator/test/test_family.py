@@ -112,3 +112,36 @@ def test_on_a_slow_star_every_robot_publishes_the_best_placed_robots_values():
     # What the robots' own fits give, NaN (not vouched for) counted as a miss: worse.
     own = np.where(np.isfinite(own), own, 1.0)
     assert np.sqrt(np.mean(own ** 2)) > 2 * rms[1]
+
+
+def test_a_value_is_published_only_once_it_has_held_still_so_none_is_off_by_more_than_the_targets():
+    """Three robots on a ring at 50 Hz, noise-free, with viscous and Coulomb friction: the first
+    solves of J were 7-12 % off while their std said under 10 %, and were published (351
+    samples off by more than 5 %). A value is published now only once it has stayed within the
+    lab targets of one value for publish_hold; every std published is positive."""
+    from rospo_estimator.core.graph import Graph
+    from rospo_estimator.core.network import NetworkRunner
+    from rospo_estimator.core.params import EstimatorParams
+    from rospo_estimator.sim.inputs import agent_samples
+    sc = scenario(8022, noise="none")
+    assert sc.num_turrets == 3 and sc.rate_hz == 50.0
+    traj = PlatformSimulator(sc).run()
+    n = sc.num_turrets
+    net = NetworkRunner(Graph.build(range(1, n + 1), sc.edges), EstimatorParams(num_agents=n, sample_time=1 / sc.rate_hz))
+    tail = 2 * len(traj.t) // 3
+    errors, first = [], {}
+    for k, sample in enumerate(agent_samples(traj)):
+        for a, e in net.step(sample).items():
+            err = (abs(e.mass / sc.mass - 1), abs(e.inertia / sc.inertia - 1), math.dist(e.z_c, traj.z_c[k]))
+            for q, value, std in zip("mJz", (e.mass, e.inertia, e.z_c[0]), (e.mass_std, e.inertia_std, e.z_c_std)):
+                assert math.isnan(value) == math.isnan(std) and not std <= 0.0, (q, value, std)
+                if not math.isnan(value):
+                    first.setdefault((a, q), traj.t[k])
+            assert not err[0] > 0.05 and not err[1] > 0.05 and not err[2] > 0.02, (a, traj.t[k], err)
+            if k >= tail:
+                errors.append(err)
+    errors = np.array(errors)
+    assert np.all(np.isfinite(errors))                                   # published throughout the last third
+    rms = np.sqrt(np.mean(errors ** 2, axis=0))
+    assert rms[0] < 0.01 and rms[1] < 0.01 and rms[2] < min(0.005, 0.2 * sc.com_offset), rms
+    assert len(first) == 3 * n and max(first.values()) < 60.0            # and not held back for ever

@@ -150,3 +150,14 @@ def test_forgetting_follows_a_change():
             x = rng.normal(size=(50, 1))
             ls.add(x, slope * x[:, 0])
     assert ls.solve().theta[0] == pytest.approx(3.0, rel=1e-3)
+
+
+def test_steady_holds_a_value_only_while_it_stays_within_its_tolerance():
+    from rospo_estimator.core.steady import Steady
+    s = Steady(hold_ns=5)
+    assert [s.update(t, (1.0,), 0.1) for t in range(7)] == [False] * 5 + [True] * 2
+    assert not s.update(7, (1.2,), 0.1)                  # moved: anchored anew, the hold starts again
+    assert [s.update(t, (1.25,), 0.1) for t in range(8, 13)] == [False] * 4 + [True]
+    s.reset()
+    assert not s.active and not s.update(13, (1.25,), 0.1)
+    assert Steady(hold_ns=0).update(0, (0.0, 0.0), 0.0)

@@ -24,6 +24,7 @@ from rospo_estimator.core.messages import (CONVERGED_INERTIA, CONVERGED_MASS, CO
 from rospo_estimator.core.params import EstimatorParams
 from rospo_estimator.core.planar import rotate, velocity_at
 from rospo_estimator.core.rotation_fit import RotationFit
+from rospo_estimator.core.steady import Steady
 
 NAN2 = (NAN, NAN)
 _HISTORY = 64   # own velocities kept for pairing with late neighbour messages
@@ -85,7 +86,11 @@ class AgentEstimator:
         self._frame_edge: int | None = None   # the neighbour whose edge direction is the body frame
         self._frame = (1.0, 0.0)
         self._frame_set = False
-        self._anchors: dict[str, tuple[int, tuple[float, ...]]] = {}   # quantity -> (since, value)
+        # Per quantity (J, m, z_C): held within its converged bound, and within its publishing one.
+        self._converged_steady = (Steady(int(p.converged_hold * 1e9)), Steady(int(p.converged_hold * 1e9)),
+                                  Steady(int(p.converged_hold * 1e9)))
+        self._published_steady = (Steady(int(p.publish_hold * 1e9)), Steady(int(p.publish_hold * 1e9)),
+                                  Steady(int(p.publish_hold * 1e9)))
         self._own = _OwnFits()
         self.omega = NAN
         self._raw = [0.0] * len(_AGREED)     # own outputs fed to the agreement average
@@ -244,7 +249,16 @@ class AgentEstimator:
             # z_C cannot be turned with the load (a robot whose only neighbour died).
             z_c, z_c_std = NAN2, NAN
         inertia, inertia_std, mass, mass_std, converged = self._agreed(mean, z_c_std)
+        identified = self._own.identified | self._identified(inertia, mass)
         converged = self._held(stamp, converged, inertia, mass)
+        published = self._steady(stamp, inertia, mass, z_c_std)
+        converged &= published
+        if not published & CONVERGED_INERTIA:
+            inertia = inertia_std = NAN
+        if not published & CONVERGED_MASS:
+            mass = mass_std = NAN
+        if not published & CONVERGED_Z_C:
+            z_c, z_c_std = NAN2, NAN
         self._converged_age = self._converged_age + 1 if converged & _DYNAMICS == _DYNAMICS else 0
         age = self._converged_age
         for _, m in live:
@@ -264,7 +278,9 @@ class AgentEstimator:
         if rates:
             ready |= STAGE_RATE
         if not math.isnan(inertia):
-            ready |= STAGE_INERTIA_COM | STAGE_COM_VELOCITY
+            ready |= STAGE_INERTIA_COM
+        if not math.isnan(v_c[0]):
+            ready |= STAGE_COM_VELOCITY
         if not math.isnan(mass):
             ready |= STAGE_MASS
         if rates:
@@ -281,7 +297,7 @@ class AgentEstimator:
             stages_ready=ready, rejected_samples=self.rejected_samples,
             rejected_messages=self.rejected_messages,
             mass_std=mass_std, inertia_std=inertia_std, z_c_std=z_c_std,
-            converged=converged, identified=own.identified | self._identified(inertia, mass),
+            converged=converged, identified=identified,
             friction=own.friction, rotational_friction=own.rotational_friction,
             z_norm2_sum=n * mean[-1] if self._centroid_since is not None else NAN,
             team_converged_age=self.converged_age, departed=dict(self.departed) if self.departed else None,
@@ -660,23 +676,34 @@ class AgentEstimator:
     def _held(self, stamp: int, bits: int, inertia: float, mass: float) -> int:
         """Keep a bit only while its quantity has stayed within its bound of one value for
         converged_hold seconds (z_C in the body frame, where it does not turn)."""
-        if not bits and not self._anchors:
-            return 0
         p = self.params
-        hold = p.converged_hold * 1e9
-        checks = ((CONVERGED_INERTIA, "inertia", (inertia,), p.converged_relative_std * inertia),
-                  (CONVERGED_MASS, "mass", (mass,), p.converged_relative_std * mass),
-                  (CONVERGED_Z_C, "z_c", NAN2 if self._com_held is None else self._com_held[0],
-                   p.converged_com_std))
-        for bit, name, value, bound in checks:
-            anchor = self._anchors.get(name)
+        body_com = NAN2 if self._com_held is None else self._com_held[0]
+        checks = ((CONVERGED_INERTIA, (inertia,), p.converged_relative_std * inertia),
+                  (CONVERGED_MASS, (mass,), p.converged_relative_std * mass),
+                  (CONVERGED_Z_C, body_com, p.converged_com_std))
+        for steady, (bit, value, bound) in zip(self._converged_steady, checks):
             if not bits & bit:
-                self._anchors.pop(name, None)
-                continue
-            if anchor is None or math.dist(anchor[1], value) > bound:
-                self._anchors[name] = anchor = (stamp, value)
-            if stamp - anchor[0] < hold:
+                steady.reset()
+            elif not steady.update(stamp, value, bound):
                 bits &= ~bit
+        return bits
+
+    def _steady(self, stamp: int, inertia: float, mass: float, z_c_std: float) -> int:
+        """Bits of the quantities to publish: those within their publishing bounds (z_C's std
+        within publish_steady_com) that have stayed within publish_steady_* of one value for
+        publish_hold seconds. A value still moving by more than the lab targets is not a claim."""
+        p = self.params
+        held = self._com_held
+        checks = ((CONVERGED_INERTIA, not math.isnan(inertia), (inertia,), p.publish_steady_relative * inertia),
+                  (CONVERGED_MASS, not math.isnan(mass), (mass,), p.publish_steady_relative * mass),
+                  (CONVERGED_Z_C, held is not None and z_c_std <= p.publish_steady_com,
+                   NAN2 if held is None else held[0], p.publish_steady_com))
+        bits = 0
+        for steady, (bit, candidate, value, tolerance) in zip(self._published_steady, checks):
+            if not candidate:
+                steady.reset()
+            elif steady.update(stamp, value, tolerance):
+                bits |= bit
         return bits
 
     def _message(self, k: int, stamp: int, velocity) -> ExchangeMessage:

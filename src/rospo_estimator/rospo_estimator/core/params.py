@@ -64,9 +64,10 @@ class EstimatorParams:
     # in the body frame for fit_delay s; stage 9 starts once every robot's has (by consensus).
     centroid_settle_tol: float = 0.01
     fit_delay: float = 2.0
-    # A fitted quantity is published once its standard deviation is below publish_*, and
-    # flagged converged below converged_* (relative for m and J, metres for z_C); before,
-    # it is NaN. The converged bounds are a third of the lab-noise targets (5 %, 2 cm).
+    # A robot's own fit counts (it is shared with the team and may be published) once its
+    # standard deviation is below publish_*, and is flagged converged below converged_*
+    # (relative for m and J, metres for z_C); before, it is NaN. The converged bounds are a
+    # third of the lab-noise targets (5 %, 2 cm).
     publish_relative_std: float = 0.1
     publish_com_std: float = 0.05
     converged_relative_std: float = 0.015
@@ -74,6 +75,13 @@ class EstimatorParams:
     # ... and only once it has also stayed within those bounds (of m, J, and of z_C in the body
     # frame) for this long, s: an uncertainty taken from the residuals cannot see every bias.
     converged_hold: float = 5.0
+    # A quantity is published (not NaN) only once it has also stayed within publish_steady_*
+    # (the lab-noise targets: relative for m and J, metres for z_C in the body frame) of one
+    # value for publish_hold s, and z_C only while its std is within publish_steady_com: the
+    # first solves after a fit is excited can be off by more than their std says.
+    publish_steady_relative: float = 0.05
+    publish_steady_com: float = 0.02
+    publish_hold: float = 5.0
     # Smallest eigenvalue of a fit's normalized information matrix below which the data do not
     # identify the load (its columns are nearly collinear: no excitation).
     min_excitation: float = 1e-3
@@ -92,11 +100,15 @@ class EstimatorParams:
             if getattr(self, name) not in FRICTION_MODELS:
                 raise ValueError(f"{name} must be one of {FRICTION_MODELS}, got {getattr(self, name)!r}")
         for name in ("com_hold_time", "rotation_window", "mass_window", "rotation_memory", "mass_memory",
-                     "mass_row_com_std", "fit_row_period", "fit_solve_period"):
+                     "mass_row_com_std", "fit_row_period", "fit_solve_period", "publish_steady_relative",
+                     "publish_steady_com"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be positive, got {getattr(self, name)}")
         if not 0.0 < self.consensus_gain <= 1.0:
             raise ValueError(f"consensus_gain must be in (0, 1], got {self.consensus_gain}")
+        for name in ("converged_hold", "publish_hold"):
+            if not getattr(self, name) >= 0:
+                raise ValueError(f"{name} must be at least 0, got {getattr(self, name)}")
         if self.fit_input_delay < 0:
             raise ValueError(f"fit_input_delay must be at least 0, got {self.fit_input_delay}")
         if not 0.0 < self.direction_gain <= 1.0:
