@@ -1,10 +1,13 @@
 """The centralized oracle: what the measured signals allow, fitted in one batch by one computer.
 
-It sees every robot's measured contact velocity and force at once, and the contact positions
-from motion capture (which no robot of the decentralized estimator sees), and fits the same
-integrated laws of motion as stages 9 and 11 in one batch least squares, with viscous and
-Coulomb friction. The decentralized estimate should come close to it; where both are off, the
-data (or the model) are the limit, not the consensus.
+It sees every robot's measured contact velocity and force at once and fits the same integrated
+laws of motion as stages 9 and 11 in one batch least squares, with viscous and Coulomb
+friction. The contact layout comes either from the same velocities the robots see (the
+integrated relative velocities of a rigid body keep their lengths: `layout_from_velocities`),
+which is the reference the decentralized estimate is held to, or from motion-capture positions,
+which no robot sees (a stronger reference: what a tracked layout would add). Where the
+decentralized estimate and the oracle are both off, the data (or the model) are the limit, not
+the consensus.
 """
 import math
 
@@ -20,6 +23,23 @@ def _window_rows(cum: np.ndarray, w: int) -> np.ndarray:
 
 def _cumulative(increments: np.ndarray) -> np.ndarray:
     return np.concatenate([np.zeros((1,) + increments.shape[1:]), np.cumsum(increments, axis=0)])
+
+
+def layout_from_velocities(t: np.ndarray, v_i: np.ndarray) -> np.ndarray:
+    """Contact positions (N, n, 2) up to one common translation, from velocities alone.
+
+    p_i - p_0 = d_i + D_i(t), D_i the integral of v_i - v_0; on a rigid body |d_i + D_i(t)| is
+    constant, so 2 d_i . D_i(t) + (|d_i|^2 - L_i^2) = -|D_i(t)|^2 is linear in d_i: one least
+    squares per robot over the whole run (the load must turn)."""
+    h = np.diff(t)[:, None, None]
+    rel = v_i - v_i[:, :1]
+    D = np.concatenate([np.zeros((1,) + rel.shape[1:]), np.cumsum(0.5 * h * (rel[1:] + rel[:-1]), axis=0)])
+    p = D.copy()
+    for i in range(1, v_i.shape[1]):
+        phi = np.column_stack([2.0 * D[:, i, 0], 2.0 * D[:, i, 1], np.ones(len(t))])
+        sol, *_ = np.linalg.lstsq(phi, -np.sum(D[:, i] ** 2, axis=1), rcond=None)
+        p[:, i] += sol[:2]
+    return p
 
 
 def centralized_fit(t: np.ndarray, v_i: np.ndarray, f_i: np.ndarray, p_i: np.ndarray,
@@ -70,11 +90,15 @@ def centralized_fit(t: np.ndarray, v_i: np.ndarray, f_i: np.ndarray, p_i: np.nda
             "condition": float(np.linalg.cond(phi / np.linalg.norm(phi, axis=0)))}
 
 
-def oracle_errors(traj, last_third: bool = True) -> dict:
-    """The oracle on a simulated Trajectory's measured signals, scored against its truth."""
+def oracle_errors(traj, last_third: bool = True, layout: str = "velocities") -> dict:
+    """The oracle on a simulated Trajectory's measured signals, scored against its truth; the
+    contact layout from the measured velocities (what the robots see) or from "mocap"."""
     from rospo_estimator.sim.platform import measured_forces
     m = traj.measured
-    fit = centralized_fit(traj.t, m["v_i"], measured_forces(traj), m["p_i"])
+    if layout not in ("velocities", "mocap"):
+        raise ValueError(f"layout must be 'velocities' or 'mocap', got {layout!r}")
+    p_i = m["p_i"] if layout == "mocap" else layout_from_velocities(traj.t, m["v_i"])
+    fit = centralized_fit(traj.t, m["v_i"], measured_forces(traj), p_i)
     sc = traj.scenario
     n = len(traj.t)
     tail = slice(2 * n // 3 if last_third else 0, n)

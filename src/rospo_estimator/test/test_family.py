@@ -65,9 +65,16 @@ def test_the_simulated_load_obeys_its_laws_of_motion():
 
 
 def test_the_oracle_recovers_the_load_from_exact_signals():
+    """From the velocities and forces the robots see (the layout too: integrated relative
+    velocities keep their lengths), as from motion-capture positions."""
+    from rospo_estimator.oracle import layout_from_velocities
     traj = PlatformSimulator(SCENARIOS["rospo_payload"].with_(noise=SCENARIOS["rospo_ideal"].noise)).run()
-    err = oracle_errors(traj)
-    assert err["mass"] < 0.01 and err["inertia"] < 0.01 and err["z_c"] < 0.002
+    p = layout_from_velocities(traj.t, traj.measured["v_i"])
+    z = p - p.mean(axis=1, keepdims=True)
+    assert np.max(np.abs(z - traj.z_i)) < 1e-3 * np.max(np.abs(traj.z_i))
+    for layout in ("velocities", "mocap"):
+        err = oracle_errors(traj, layout=layout)
+        assert err["mass"] < 0.01 and err["inertia"] < 0.01 and err["z_c"] < 0.002, (layout, err)
 
 
 @pytest.mark.parametrize("seed, noise", [(14, "none"), (4, "none"), (13, "lab"), (18, "lab")])
