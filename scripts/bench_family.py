@@ -3,7 +3,8 @@
 Prints, per class (noise-free, lab noise, heavy noise) and per factor (friction, graph, rate,
 operator), the median, p95 and worst of the last-third error of m, J and z_C (worst agent), the
 share within the targets, divergences, converged-but-wrong claims, runs that published any value
-off by more than the lab targets, settling times, and the ratio of the decentralized median error
+off by more than the lab targets (and of those, by more than three of their own standard
+deviations: overconfident), settling times, and the ratio of the decentralized median error
 to the centralized oracle's. Timing and figures only, no asserts.
 """
 import argparse
@@ -50,9 +51,10 @@ def summarize(rows, label) -> list[str]:
     div = sum(any(r[q]["diverged"] for q in QUANTITIES) for r in rows)
     wrong = sum(any(r[q]["converged_wrong"] for q in QUANTITIES) for r in rows)
     published = sum(any(r[q].get("published_wrong", 0) for q in QUANTITIES) for r in rows)
+    overconfident = sum(any(r[q].get("published_overconfident", 0) for q in QUANTITIES) for r in rows)
     all_in = np.mean([all(r[q]["within_target"] for q in QUANTITIES) for r in rows])
     lines.append(f"{label:28s} runs {counts:3d}  all-in-target {100 * all_in:5.1f}%  diverged {div}  "
-                 f"converged-wrong {wrong}  published-wrong {published}")
+                 f"converged-wrong {wrong}  published-wrong {published} (beyond 3 std {overconfident})")
     lines += [f"{'':30s}{c}" for c in cells]
     ratios = []
     for q in QUANTITIES:

@@ -11,14 +11,17 @@ from rospo_estimator.core.graph import Graph
 from rospo_estimator.core.messages import CONVERGED_INERTIA, CONVERGED_MASS, CONVERGED_Z_C
 from rospo_estimator.core.network import NetworkRunner
 from rospo_estimator.core.params import EstimatorParams
+from rospo_estimator.evaluation import BANDS
 from rospo_estimator.oracle import oracle_errors
 from rospo_estimator.sim.inputs import agent_samples
 from rospo_estimator.sim.platform import PlatformSimulator
 from rospo_estimator.sim.scenario import Scenario
 
-# (mass, inertia, z_C) targets per noise class: noise-free 1 %, 1 %, 5 mm; lab 5 %, 5 %, 2 cm.
-TARGETS = {"none": (0.01, 0.01, 0.005), "lab": (0.05, 0.05, 0.02), "heavy": (0.05, 0.05, 0.02)}
-WRONG = (0.05, 0.05, 0.02)          # a converged flag on an error above this is a false claim
+# (mass, inertia, z_C) targets per noise class: noise-free 1 %, 1 %, 5 mm; lab (and heavy) the
+# lab-noise bands of the live scorer, 5 %, 5 %, 2 cm.
+LAB = (BANDS["mass"], BANDS["inertia"], BANDS["z_c"])
+TARGETS = {"none": (0.01, 0.01, 0.005), "lab": LAB, "heavy": LAB}
+WRONG = LAB                         # a converged flag, or a value at all, off by more is a false claim
 DIVERGED = 0.5                      # relative (m, J) error, or |z_C| error / max(|z_C|, 5 cm)
 
 
@@ -32,18 +35,21 @@ def judge(sc: Scenario, **params) -> dict:
     inertia = np.full((N, n), math.nan)
     z_c = np.full((N, n, 2), math.nan)
     conv = np.zeros((N, n), dtype=np.int64)
+    std = np.full((N, n, 3), math.nan)
     for k, sample in enumerate(agent_samples(traj)):
         for a, e in net.step(sample).items():
             mass[k, a - 1], inertia[k, a - 1], z_c[k, a - 1], conv[k, a - 1] = e.mass, e.inertia, e.z_c, e.converged
+            std[k, a - 1] = e.mass_std / sc.mass, e.inertia_std / sc.inertia, e.z_c_std
     errors = {"mass": np.abs(mass / sc.mass - 1.0), "inertia": np.abs(inertia / sc.inertia - 1.0),
               "z_c": np.linalg.norm(z_c - traj.z_c[:, None, :], axis=2)}
     bits = {"mass": CONVERGED_MASS, "inertia": CONVERGED_INERTIA, "z_c": CONVERGED_Z_C}
     tail = slice(2 * N // 3, N)
     out = {"name": sc.name, "seed": sc.seed, "n": n, "rate_hz": sc.rate_hz, "graph": sc.graph_kind,
            "noise": sc.noise_class, "friction": sc.friction.label, "operator": sc.operator.style,
-           "mass_kg": sc.mass, "com_offset_m": sc.com_offset, "oracle": oracle_errors(traj)}
+           "mass_kg": sc.mass, "com_offset_m": sc.com_offset, "oracle": oracle_errors(traj),
+           "oracle_mocap": oracle_errors(traj, layout="mocap")}
     target = TARGETS[sc.noise_class]
-    for q, (err, tgt, wrong) in zip(("mass", "inertia", "z_c"), zip(errors.values(), target, WRONG)):
+    for i, (q, (err, tgt, wrong)) in enumerate(zip(("mass", "inertia", "z_c"), zip(errors.values(), target, WRONG))):
         t_err = err[tail]
         rms = np.sqrt(np.nanmean(t_err ** 2, axis=0)) if np.isfinite(t_err).any() else np.full(n, math.nan)
         flagged = (conv & bits[q]) != 0
@@ -58,6 +64,8 @@ def judge(sc: Scenario, **params) -> dict:
             "converged_wrong": int(np.sum(flagged & ~(err <= wrong))),
             # A number is a claim: values published (not NaN) off by more than the lab targets.
             "published_wrong": int(np.sum(np.isfinite(err) & (err > wrong))),
+            # ... and of those, off by more than three of their own standard deviations too.
+            "published_overconfident": int(np.sum(np.isfinite(err) & (err > wrong) & (err > 3.0 * std[..., i]))),
             "diverged": bool(np.nanmax(t_err, initial=0.0) / scale > DIVERGED),
             "settle_s": _settle_time(inside, traj.t),
             "within_target": bool(np.all(np.isfinite(rms)) and np.max(rms) <= tgt),
