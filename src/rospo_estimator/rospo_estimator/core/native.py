@@ -29,8 +29,13 @@ def source_digest(data: bytes) -> str:
     return hashlib.sha256(data).hexdigest()
 
 
+class Stale(str):
+    """A reason to run the Python that the user did not ask for: the build is out of date."""
+
+
 def why_python() -> str | None:
-    """None when the compiled modules are current and wanted; else why the Python runs."""
+    """None when the compiled modules are current and wanted; else why the Python runs (a
+    Stale one when a build exists but cannot be trusted)."""
     if os.environ.get("ROSPO_PURE_PYTHON", "") not in ("", "0"):
         return "ROSPO_PURE_PYTHON is set"
     group = importlib.util.find_spec(GROUP)
@@ -39,10 +44,10 @@ def why_python() -> str | None:
     try:
         built = json.loads((Path(group.origin).parent / MANIFEST).read_text())
     except (OSError, ValueError):
-        return f"the compiled core has no readable {MANIFEST}"
+        return Stale(f"the compiled core has no readable {MANIFEST}")
     for name in COMPILED_MODULES:
         if built.get(name) != source_digest((_HERE / f"{name}.py").read_bytes()):
-            return f"core/{name}.py differs from the source that was compiled"
+            return Stale(f"core/{name}.py differs from the source that was compiled")
     return None
 
 
@@ -61,7 +66,7 @@ def select() -> str | None:
     reason = why_python()
     if reason is not None:
         sys.meta_path.insert(0, _SourceFinder())
-        if "differs" in reason or "readable" in reason:
+        if isinstance(reason, Stale):
             print(f"rospo: {reason}: running the Python core (scripts/setup compiles it again)",
                   file=sys.stderr)
     return reason
