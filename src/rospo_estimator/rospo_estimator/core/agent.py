@@ -87,10 +87,8 @@ class AgentEstimator:
         self._frame = (1.0, 0.0)
         self._frame_set = False
         # Per quantity (J, m, z_C): held within its converged bound, and within its publishing one.
-        self._converged_steady = (Steady(int(p.converged_hold * 1e9)), Steady(int(p.converged_hold * 1e9)),
-                                  Steady(int(p.converged_hold * 1e9)))
-        self._published_steady = (Steady(int(p.publish_hold * 1e9)), Steady(int(p.publish_hold * 1e9)),
-                                  Steady(int(p.publish_hold * 1e9)))
+        self._converged_steady = [Steady(int(p.converged_hold * 1e9)) for _ in range(3)]
+        self._published_steady = [Steady(int(p.publish_hold * 1e9)) for _ in range(3)]
         self._own = _OwnFits()
         self.omega = NAN
         self._raw = [0.0] * len(_AGREED)     # own outputs fed to the agreement average
@@ -677,34 +675,24 @@ class AgentEstimator:
         """Keep a bit only while its quantity has stayed within its bound of one value for
         converged_hold seconds (z_C in the body frame, where it does not turn)."""
         p = self.params
-        body_com = NAN2 if self._com_held is None else self._com_held[0]
-        checks = ((CONVERGED_INERTIA, (inertia,), p.converged_relative_std * inertia),
-                  (CONVERGED_MASS, (mass,), p.converged_relative_std * mass),
-                  (CONVERGED_Z_C, body_com, p.converged_com_std))
-        for steady, (bit, value, bound) in zip(self._converged_steady, checks):
-            if not bits & bit:
-                steady.reset()
-            elif not steady.update(stamp, value, bound):
-                bits &= ~bit
-        return bits
+        return _steady_bits(stamp, self._converged_steady, (
+            (CONVERGED_INERTIA, bits & CONVERGED_INERTIA != 0, (inertia,), p.converged_relative_std * inertia),
+            (CONVERGED_MASS, bits & CONVERGED_MASS != 0, (mass,), p.converged_relative_std * mass),
+            (CONVERGED_Z_C, bits & CONVERGED_Z_C != 0, self._body_com(), p.converged_com_std)))
 
     def _steady(self, stamp: int, inertia: float, mass: float, z_c_std: float) -> int:
         """Bits of the quantities to publish: those within their publishing bounds (z_C's std
         within publish_steady_com) that have stayed within publish_steady_* of one value for
         publish_hold seconds. A value still moving by more than the lab targets is not a claim."""
         p = self.params
-        held = self._com_held
-        checks = ((CONVERGED_INERTIA, not math.isnan(inertia), (inertia,), p.publish_steady_relative * inertia),
-                  (CONVERGED_MASS, not math.isnan(mass), (mass,), p.publish_steady_relative * mass),
-                  (CONVERGED_Z_C, held is not None and z_c_std <= p.publish_steady_com,
-                   NAN2 if held is None else held[0], p.publish_steady_com))
-        bits = 0
-        for steady, (bit, candidate, value, tolerance) in zip(self._published_steady, checks):
-            if not candidate:
-                steady.reset()
-            elif steady.update(stamp, value, tolerance):
-                bits |= bit
-        return bits
+        return _steady_bits(stamp, self._published_steady, (
+            (CONVERGED_INERTIA, not math.isnan(inertia), (inertia,), p.publish_steady_relative * inertia),
+            (CONVERGED_MASS, not math.isnan(mass), (mass,), p.publish_steady_relative * mass),
+            (CONVERGED_Z_C, self._com_held is not None and z_c_std <= p.publish_steady_com, self._body_com(),
+             p.publish_steady_com)))
+
+    def _body_com(self) -> tuple[float, float]:
+        return NAN2 if self._com_held is None else self._com_held[0]
 
     def _message(self, k: int, stamp: int, velocity) -> ExchangeMessage:
         edge_z: list[float] = []
@@ -727,6 +715,18 @@ def _precision(relative_std: float, p: EstimatorParams) -> float:
     if not relative_std > 0.0:
         return _MAX_WEIGHT
     return min(_MAX_WEIGHT, (p.publish_relative_std / relative_std) ** 2)
+
+
+def _steady_bits(stamp: int, steadies: list[Steady], checks) -> int:
+    """The bits of the candidates (bit, candidate, value, tolerance) whose value has held still;
+    a quantity that is not a candidate starts its hold again."""
+    bits = 0
+    for steady, (bit, candidate, value, tolerance) in zip(steadies, checks):
+        if not candidate:
+            steady.reset()
+        elif steady.update(stamp, value, tolerance):
+            bits |= bit
+    return bits
 
 
 def _converged_bits(p: EstimatorParams, inertia, inertia_std, com_std, mass, mass_std) -> int:
