@@ -137,12 +137,10 @@ class FaultRun:
     def omega_rms(self, rows) -> float:
         return float(np.sqrt(np.mean(np.square([e.omega - self.omega_true[e.stamp_ns] for e in rows]))))
 
-    def omega_published(self, rows) -> tuple[float, float]:
-        """(RMS error of the rates published, share of samples with one): NaN is a robot that
-        cannot vouch (both neighbours silent after its own inputs starved), not a wrong rate."""
+    def omega_published_rms(self, rows) -> float:
+        """RMS error of the rates published: NaN is a robot that cannot vouch, not a wrong rate."""
         err = np.array([e.omega - self.omega_true[e.stamp_ns] for e in rows])
-        ok = np.isfinite(err)
-        return float(np.sqrt(np.mean(np.square(err[ok])))), float(np.mean(ok))
+        return float(np.sqrt(np.mean(np.square(err[np.isfinite(err)]))))
 
 
 def test_a_killed_agent_does_not_stop_the_others_in_a_live_run(tmp_path):
@@ -172,9 +170,10 @@ def test_a_killed_agent_does_not_stop_the_others_in_a_live_run(tmp_path):
 def test_a_restarted_agent_rejoins_a_live_run_and_nobody_else_restarts(tmp_path):
     """Agent 2's process is killed 5 s into a live run and started again at once: a new
     process, its sample count from 0, its neighbours take its new messages (none rejected),
-    it estimates its rate again. Agents 3 and 4 keep their rates throughout (a restart can
-    starve them of CPU for most of a second: then they publish NaN until a neighbour speaks
-    again, not a wrong rate); agent 1, whose
+    it estimates its rate again. Agents 3 and 4 keep their rates throughout, and never
+    restart (a process starting can starve them of CPU for most of a second: then they find
+    every neighbour silent and publish no rate until one speaks again, not a wrong one); agent
+    1, whose
     one edge is to agent 2, loses its rate while 2 is down and finds it again. (Its centroid
     settles again about 10 s after it is back when the machine keeps up; under CPU load, late
     samples can keep it from settling within this run: test_network_accuracy checks it under
@@ -188,9 +187,12 @@ def test_a_restarted_agent_rejoins_a_live_run_and_nobody_else_restarts(tmp_path)
     assert len(late) > 300 and run.omega_rms(late) < 0.02
     for a in (1, 3, 4):
         assert run.estimates[a][-1].rejected_messages == 0, a
-    for a in (3, 4):
-        rms, share = run.omega_published(run.after(a, 3.0))
-        assert rms < 0.02 and share > 0.9, (a, rms, share)
+    for a, degree in ((3, 2), (4, 1)):
+        rows = run.after(a, 3.0)
+        assert [e.sample for e in rows] == sorted(e.sample for e in rows), a          # never restarted
+        assert run.omega_published_rms(rows) < 0.02 and math.isfinite(rows[-1].omega), a
+        # no rate only while no neighbour is heard from (its own inputs starved past the timeout)
+        assert all(e.stale_neighbors == degree for e in rows if math.isnan(e.omega)), a
     assert run.omega_rms(run.after(1, 15.0)) < 0.02
 
 
