@@ -30,8 +30,9 @@ from rospo_estimator.core.control import AgentController, ControlParams, Referen
 from rospo_estimator.core.degradation import DegradationMonitor
 from rospo_estimator.core.params import EstimatorParams
 from rospo_estimator.nodes.util import declare_estimator_params, parameter_from_args, required, run
-from rospo_estimator.nodes.convert import (estimate_to_ros, exchange_from_ros, exchange_to_ros, measurement,
-                                           stamp_header, to_ns)
+from rospo_estimator.core.messages import Measurement
+from rospo_estimator.nodes.convert import (estimate_bytes, exchange_bytes, exchange_from_raw, to_ns, twist_from_raw,
+                                           wrench_bytes, wrench_from_raw)
 
 
 def default_name(args=None) -> str:
@@ -69,8 +70,8 @@ class AgentNode(Node):
             raise SystemExit(f"agent {agent_id}: {exc}") from None
         self._sample_time_known = sample_time > 0
         self.agent_id = agent_id
-        self._twists: dict[int, TwistStamped] = {}
-        self._wrenches: dict[int, WrenchStamped] = {}
+        self._twists: dict[int, tuple[float, float]] = {}            # stamp -> contact velocity
+        self._wrenches: dict[int, tuple[float, float, float]] = {}   # stamp -> force x, y, torque
         self._ready = deque()
         self._inbox: dict[int, dict[int, object]] = {j: {} for j in self.core.neighbors}
         self._received: dict[int, list] = {j: [] for j in self.core.neighbors}   # live: since the last step
@@ -78,11 +79,12 @@ class AgentNode(Node):
         pub_qos, in_qos = qos.publisher_qos(self.mode), qos.input_qos(self.mode)
         self._exchange_pub = self.create_publisher(Exchange, f"/agent_{agent_id}/exchange", pub_qos)
         self._estimate_pub = self.create_publisher(LoadEstimate, f"/agent_{agent_id}/estimate", qos.estimate_qos())
-        self.create_subscription(TwistStamped, f"/agent_{agent_id}/contact_twist", self._on_twist, in_qos)
-        self.create_subscription(WrenchStamped, f"/agent_{agent_id}/force", self._on_wrench, in_qos)
+        # Raw CDR in and out (nodes/wire.py): rosidl's Python messages cost more than the step.
+        self.create_subscription(TwistStamped, f"/agent_{agent_id}/contact_twist", self._on_twist, in_qos, raw=True)
+        self.create_subscription(WrenchStamped, f"/agent_{agent_id}/force", self._on_wrench, in_qos, raw=True)
         for j in self.core.neighbors:
             self.create_subscription(Exchange, f"/agent_{j}/exchange",
-                                     lambda msg, j=j: self._on_exchange(j, msg), in_qos)
+                                     lambda raw, j=j: self._on_exchange(j, raw), in_qos, raw=True)
         self.controller = None
         if self.declare_parameter("control", False).value:
             try:
@@ -102,11 +104,13 @@ class AgentNode(Node):
                                f"mode {self.mode}, {ts}" + (", control on" if self.controller else ""))
 
     # -- inputs ---------------------------------------------------------------------------------
-    def _on_twist(self, msg: TwistStamped) -> None:
-        self._pair(to_ns(msg.header.stamp), twist=msg)
+    def _on_twist(self, raw: bytes) -> None:
+        stamp, vx, vy = twist_from_raw(raw)
+        self._pair(stamp, twist=(vx, vy))
 
-    def _on_wrench(self, msg: WrenchStamped) -> None:
-        self._pair(to_ns(msg.header.stamp), wrench=msg)
+    def _on_wrench(self, raw: bytes) -> None:
+        stamp, fx, fy, tz = wrench_from_raw(raw)
+        self._pair(stamp, wrench=(fx, fy, tz))
 
     def _pair(self, stamp: int, twist=None, wrench=None) -> None:
         if twist is not None:
@@ -114,7 +118,8 @@ class AgentNode(Node):
         if wrench is not None:
             self._wrenches[stamp] = wrench
         if stamp in self._twists and stamp in self._wrenches:
-            self._ready.append(measurement(self._twists.pop(stamp), self._wrenches.pop(stamp)))
+            fx, fy, tz = self._wrenches.pop(stamp)
+            self._ready.append(Measurement(stamp, self._twists.pop(stamp), (fx, fy), tz))
             self._last_input = time.monotonic()
             if self.mode == "live":    # halves that will never be completed
                 for table in (self._twists, self._wrenches):
@@ -127,8 +132,8 @@ class AgentNode(Node):
         if math.isfinite(v[0] + v[1] + w):
             self.reference.update(to_ns(msg.header.stamp), v, w)
 
-    def _on_exchange(self, j: int, msg: Exchange) -> None:
-        message = exchange_from_ros(msg)
+    def _on_exchange(self, j: int, raw: bytes) -> None:
+        message = exchange_from_raw(raw)
         if self.mode == "live":
             self._received[j].append(message)
         else:
@@ -172,19 +177,16 @@ class AgentNode(Node):
             sample = self._ready.popleft()
             self._check_rate(sample.stamp_ns)
             message, estimate = self.core.step(sample, inbox)
-            self._exchange_pub.publish(exchange_to_ros(message))
+            self._exchange_pub.publish(exchange_bytes(message))
             if estimate is not None:
-                self._estimate_pub.publish(estimate_to_ros(estimate))
+                self._estimate_pub.publish(estimate_bytes(estimate))
                 line = self._monitor.update(estimate, time.monotonic())
                 if line:
                     self.get_logger().warning(line)
             if self.controller is not None:
                 force = self.controller.command(estimate, sample.velocity, self.reference.value,
                                                 self.core.neighbor_states())
-                command = WrenchStamped()
-                stamp_header(command.header, sample.stamp_ns)
-                command.wrench.force.x, command.wrench.force.y = force
-                self._command_pub.publish(command)
+                self._command_pub.publish(wrench_bytes(sample.stamp_ns, *force))
 
     def _watch_inputs(self) -> None:
         """Once a second: say so while input samples have stopped coming (they had come)."""

@@ -25,7 +25,8 @@ from rospo_estimator.nodes import qos
 from rospo_estimator.io.bridge_core import Actuators, BridgeCore, CommandCore, yaw_from_quaternion
 from rospo_estimator.io.files import ConfigError, load_platform
 from rospo_estimator.nodes.util import required, run
-from rospo_estimator.nodes.convert import joint_names, joint_state, stamp_header, to_ns
+from rospo_estimator.nodes.convert import (joint_names, joint_state, joint_state_from_raw, pose_from_raw, stamp_header,
+                                           twist_bytes, twist_from_raw, wrench_bytes, wrench_from_raw)
 
 
 class BridgeNode(Node):
@@ -50,13 +51,14 @@ class BridgeNode(Node):
         self._force_pubs = [self.create_publisher(WrenchStamped, f"/agent_{i}/force", out_qos) for i in range(1, n + 1)]
         self._twist_pubs = [self.create_publisher(TwistStamped, f"/agent_{i}/contact_twist", out_qos)
                             for i in range(1, n + 1)]
+        # Raw CDR in and out (nodes/wire.py): rosidl's Python messages cost more than the work.
         for i, turret in enumerate(p.turrets):
             self.create_subscription(TwistStamped, bags.turret_twist(turret),
-                                     lambda msg, i=i: self._on_twist(i, msg), in_qos)
+                                     lambda raw, i=i: self._on_twist(i, raw), in_qos, raw=True)
         self.mavlink = None
         if source == "topics":
-            self.create_subscription(JointState, bags.JOINT_STATES, self._on_joints, in_qos)
-            self.create_subscription(PoseStamped, bags.PLATFORM_POSE, self._on_pose, in_qos)
+            self.create_subscription(JointState, bags.JOINT_STATES, self._on_joints, in_qos, raw=True)
+            self.create_subscription(PoseStamped, bags.PLATFORM_POSE, self._on_pose, in_qos, raw=True)
         else:
             from rospo_estimator.io.mavlink import MavlinkSource
             try:
@@ -72,22 +74,23 @@ class BridgeNode(Node):
         self._both = _BothWays(self.core, self.commands)
         for i in range(n):
             self.create_subscription(WrenchStamped, f"/agent_{i + 1}/force_command",
-                                     lambda msg, i=i: self._on_command(i, msg), in_qos)
+                                     lambda raw, i=i: self._on_command(i, raw), in_qos, raw=True)
         self.published = 0
         self.get_logger().info(f"bridge: {n} turrets of '{p.name}', source {source}, mode {self.mode}")
 
-    def _on_joints(self, msg: JointState) -> None:
-        self.core.joint_state(to_ns(msg.header.stamp), msg.name, msg.position, msg.velocity)
+    def _on_joints(self, raw: bytes) -> None:
+        self.core.joint_state(*joint_state_from_raw(raw))
         self._flush()
 
-    def _on_pose(self, msg: PoseStamped) -> None:
-        q = msg.pose.orientation
-        self._both.platform_yaw(to_ns(msg.header.stamp), yaw_from_quaternion(q.x, q.y, q.z, q.w))
+    def _on_pose(self, raw: bytes) -> None:
+        stamp, q = pose_from_raw(raw)
+        self._both.platform_yaw(stamp, yaw_from_quaternion(*q))
         self._flush()
         self._flush_commands()
 
-    def _on_command(self, index: int, msg: WrenchStamped) -> None:
-        self.commands.force_command(index, to_ns(msg.header.stamp), msg.wrench.force.x, msg.wrench.force.y)
+    def _on_command(self, index: int, raw: bytes) -> None:
+        stamp, fx, fy, _ = wrench_from_raw(raw)
+        self.commands.force_command(index, stamp, fx, fy)
         self._flush_commands()
 
     def _flush_commands(self) -> None:
@@ -100,8 +103,8 @@ class BridgeNode(Node):
             if self.mavlink is not None:
                 self.mavlink.send_commands(joints)
 
-    def _on_twist(self, index: int, msg: TwistStamped) -> None:
-        self.core.turret_twist(index, to_ns(msg.header.stamp), msg.twist.linear.x, msg.twist.linear.y)
+    def _on_twist(self, index: int, raw: bytes) -> None:
+        self.core.turret_twist(index, *twist_from_raw(raw))
         self._flush()
 
     def _poll_mavlink(self) -> None:
@@ -112,14 +115,8 @@ class BridgeNode(Node):
     def _flush(self) -> None:
         for stamp, rows in self.core.resolve():
             for i, (velocity, force) in enumerate(rows):
-                twist = TwistStamped()
-                stamp_header(twist.header, stamp)
-                twist.twist.linear.x, twist.twist.linear.y = velocity
-                wrench = WrenchStamped()
-                stamp_header(wrench.header, stamp)
-                wrench.wrench.force.x, wrench.wrench.force.y = force
-                self._force_pubs[i].publish(wrench)
-                self._twist_pubs[i].publish(twist)
+                self._force_pubs[i].publish(wrench_bytes(stamp, *force))
+                self._twist_pubs[i].publish(twist_bytes(stamp, *velocity))
             self.published += 1
 
     def close(self) -> None:

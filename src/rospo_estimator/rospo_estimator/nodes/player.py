@@ -12,7 +12,6 @@ from dataclasses import dataclass, field
 
 import rclpy
 from rclpy.node import Node
-from rclpy.serialization import deserialize_message
 from rosbags.rosbag2 import Reader
 
 from rospo_msgs.msg import LoadEstimate
@@ -20,7 +19,7 @@ from rospo_msgs.msg import LoadEstimate
 from rospo_estimator.histogram import LogHistogram
 from rospo_estimator.io import bags
 from rospo_estimator.nodes import qos
-from rospo_estimator.nodes.convert import estimate_from_ros
+from rospo_estimator.nodes.convert import estimate_from_raw
 
 GIVE_UP_S = 20.0   # lockstep: no agent progressed for this long, something is broken
 
@@ -113,7 +112,7 @@ class Player(Node):
 
     def _on_estimate(self, agent: int, raw: bytes) -> None:
         now = time.monotonic()
-        e = estimate_from_ros(deserialize_message(raw, LoadEstimate))
+        e = estimate_from_raw(raw)
         if e.agent_id != agent:
             return
         if self._writer is not None:

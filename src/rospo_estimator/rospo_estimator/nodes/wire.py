@@ -1,0 +1,183 @@
+"""The CDR bytes of the messages that cross the graph every sample, packed and read with struct.
+
+Building a rosidl Python message field by field, and rclpy's conversion of it to and from CDR,
+cost more than the estimator's step: 26 µs to read an Exchange, 21 µs to write one, 18 µs to
+read a TwistStamped. At 500 Hz, with four robots and the bridge on two cores, that is the
+margin between keeping up and losing samples. So the nodes take and publish raw CDR (rclpy's
+`raw=True` and `publish(bytes)`) through the layouts here: a few µs each.
+
+Plain XCDR1, what rmw_fastrtps writes: a 4-byte encapsulation header, then each primitive
+aligned to its own size (8 at most) counted from the end of that header; a sequence is a uint32
+count, then its elements (aligned only when there are any). Only little-endian bytes are read
+here; `decode` returns None for anything else, and the caller falls back to rclpy.
+"""
+import struct
+
+_LITTLE = b"\x00\x01\x00\x00"
+_SIZE = {"I": 4, "i": 4, "Q": 8, "q": 8, "d": 8}
+
+# Kinds: a struct code ("I", "i", "Q", "q", "d"), "2d" ... "9d" for fixed arrays of float64,
+# "time" for a builtin_interfaces/Time (int32 sec, uint32 nanosec, as integer ns), "string",
+# and "I[]" / "d[]" / "string[]" for sequences (returned as tuples).
+_NS = 1_000_000_000
+_VARIABLE = ("string", "I[]", "d[]", "string[]")
+
+
+def _codes(kind: str) -> str:
+    if kind == "time":
+        return "iI"
+    if kind[0].isdigit():
+        return "d" * int(kind[0])
+    return kind
+
+
+class Layout:
+    """One message type's field kinds, in order; decode and encode its little-endian CDR."""
+
+    def __init__(self, *kinds: str):
+        self.kinds = kinds
+        self._segments = self._split(kinds)
+        self._structs: dict[tuple[int, int], tuple[struct.Struct, int]] = {}
+
+    @staticmethod
+    def _split(kinds):
+        """Runs of fixed-size fields, each followed by the variable field (or the end) after it."""
+        segments, run = [], []
+        for kind in kinds:
+            if kind in _VARIABLE:
+                segments.append((tuple(run), kind))
+                run = []
+            else:
+                run.append(kind)
+        segments.append((tuple(run), None))
+        return segments
+
+    def _struct(self, index: int, offset: int) -> tuple[struct.Struct, int]:
+        """The struct of segment `index` starting at data offset `offset` (alignment depends on
+        offset mod 8 only), and the number of values it yields."""
+        key = (index, offset % 8)
+        found = self._structs.get(key)
+        if found is None:
+            fmt, pos, count = "<", offset, 0
+            for kind in self._segments[index][0]:
+                codes = _codes(kind)
+                size = _SIZE[codes[0]]
+                pad = -pos % size
+                fmt += "x" * pad + codes
+                pos += pad + size * len(codes)
+                count += len(codes)
+            found = self._structs[key] = (struct.Struct(fmt), count)
+        return found
+
+    def decode(self, buf) -> list | None:
+        """The field values in order, or None if buf is not little-endian CDR of this layout."""
+        if bytes(buf[:4]) != _LITTLE:
+            return None
+        try:
+            return self._decode(memoryview(buf)[4:])
+        except (struct.error, UnicodeDecodeError, IndexError):
+            return None
+
+    def _decode(self, data) -> list:
+        out, pos = [], 0
+        for index, (run, variable) in enumerate(self._segments):
+            s, _ = self._struct(index, pos)
+            values = s.unpack_from(data, pos)
+            pos += s.size
+            self._collect(run, values, out)
+            if variable is None:
+                break
+            pos += -pos % 4
+            (count,) = struct.unpack_from("<I", data, pos)
+            pos += 4
+            if variable == "string":
+                out.append(bytes(data[pos:pos + count - 1]).decode() if count else "")
+                pos += count
+            elif variable == "string[]":
+                texts = []
+                for _ in range(count):
+                    pos += -pos % 4
+                    (length,) = struct.unpack_from("<I", data, pos)
+                    texts.append(bytes(data[pos + 4:pos + 3 + length]).decode() if length else "")
+                    pos += 4 + length
+                out.append(tuple(texts))
+            else:
+                code = variable[0]
+                if count:
+                    size = _SIZE[code]
+                    pos += -pos % size
+                    out.append(struct.unpack_from(f"<{count}{code}", data, pos))
+                    pos += size * count
+                else:
+                    out.append(())
+        return out
+
+    @staticmethod
+    def _collect(run, values, out) -> None:
+        i = 0
+        for kind in run:
+            if kind[0].isdigit():
+                width = int(kind[0])
+                out.append(values[i:i + width])
+                i += width
+            elif kind == "time":
+                out.append(values[i] * _NS + values[i + 1])
+                i += 2
+            else:
+                out.append(values[i])
+                i += 1
+
+    def encode(self, values) -> bytes:
+        """CDR bytes for the field values in order (fixed arrays and sequences as sequences)."""
+        parts, pos, it = [_LITTLE], 0, iter(values)
+        for index, (run, variable) in enumerate(self._segments):
+            s, _ = self._struct(index, pos)
+            flat = []
+            for kind in run:
+                value = next(it)
+                if kind[0].isdigit():
+                    flat.extend(value)
+                elif kind == "time":
+                    flat.extend(divmod(value, _NS))
+                else:
+                    flat.append(value)
+            parts.append(s.pack(*flat))
+            pos += s.size
+            if variable is None:
+                break
+            value = next(it)
+            pad = -pos % 4
+            if variable == "string":
+                text = value.encode() + b"\x00"
+                parts.append(b"\x00" * pad + struct.pack("<I", len(text)) + text)
+                pos += pad + 4 + len(text)
+            elif variable == "string[]":
+                parts.append(b"\x00" * pad + struct.pack("<I", len(value)))
+                pos += pad + 4
+                for item in value:
+                    text = item.encode() + b"\x00"
+                    inner = -pos % 4
+                    parts.append(b"\x00" * inner + struct.pack("<I", len(text)) + text)
+                    pos += inner + 4 + len(text)
+            else:
+                count, code = len(value), variable[0]
+                head = b"\x00" * pad + struct.pack("<I", count)
+                pos += pad + 4
+                if count:
+                    size = _SIZE[code]
+                    inner = -pos % size
+                    head += b"\x00" * inner + struct.pack(f"<{count}{code}", *value)
+                    pos += inner + size * count
+                parts.append(head)
+        return b"".join(parts)
+
+
+HEADER = ("time", "string")
+TWIST_STAMPED = Layout(*HEADER, "3d", "3d")
+WRENCH_STAMPED = Layout(*HEADER, "3d", "3d")
+POSE_STAMPED = Layout(*HEADER, "3d", "4d")
+JOINT_STATE = Layout(*HEADER, "string[]", "d[]", "d[]", "d[]")
+EXCHANGE = Layout(*HEADER, "I", "Q", "I", "2d", "2d", "d", "I[]", "d[]", "d[]", "I", "I", "I[]", "d[]", "2d", "d",
+                  "I", "I", "q", "I[]")
+LOAD_ESTIMATE = Layout(*HEADER, "I", "d", "d", "3d", "3d", "d", "3d", "Q", "I", "I", "I", "d", "d", "d", "I", "I",
+                       "2d", "2d", "d", "I", "I", "I", "I", "I", "d")
