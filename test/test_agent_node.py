@@ -144,3 +144,58 @@ def test_an_agent_says_once_a_second_while_inputs_are_lost_and_neighbours_silent
     assert 1 <= len(lines) <= 5, lines        # 3 s of inputs: a line a second, not one per sample
     assert "agent 2: no input sample for" in out, out
     assert "agent 2: 20 input samples missed, 0 neighbour messages lost, 0 late" in out, out
+
+
+SWITCHER = r'''
+import time, rclpy
+from geometry_msgs.msg import TwistStamped, WrenchStamped
+from rospo_msgs.msg import AgentInput, LoadEstimate
+rclpy.init()
+node = rclpy.create_node("switcher")
+got = []
+node.create_subscription(LoadEstimate, "/agent_2/estimate", got.append, 100)
+twist = node.create_publisher(TwistStamped, "/agent_2/contact_twist", 100)
+force = node.create_publisher(WrenchStamped, "/agent_2/force", 100)
+both = node.create_publisher(AgentInput, "/agent_2/input", 100)
+end = time.monotonic() + 30
+while time.monotonic() < end and not (node.count_subscribers("/agent_2/force") and node.count_subscribers("/agent_2/input")):
+    rclpy.spin_once(node, timeout_sec=0.1)
+for _ in range(5):
+    rclpy.spin_once(node, timeout_sec=0.1)
+for k in range(60):
+    t, w, i = TwistStamped(), WrenchStamped(), AgentInput()
+    for m in (t, w, i):
+        m.header.stamp.sec, m.header.stamp.nanosec, m.header.frame_id = 100, k * 10_000_000, "world"
+    t.twist.linear.x = i.velocity.x = 0.1
+    w.wrench.force.y = i.force.y = 0.5
+    if k >= 20:                            # rospo's bridge: every sample as one message too
+        both.publish(i)
+    if k < 30:                             # ... and the pair, while the agent still listens to it
+        twist.publish(t); force.publish(w)
+    due = time.monotonic() + 0.01
+    while time.monotonic() < due:
+        rclpy.spin_once(node, timeout_sec=0.002)
+end = time.monotonic() + 10
+while time.monotonic() < end and len(got) < 60:
+    rclpy.spin_once(node, timeout_sec=0.05)
+time.sleep(1.0)
+stamps = [e.header.stamp.nanosec // 10_000_000 for e in got]
+print("STAMPS", ",".join(map(str, stamps)), "REJECTED", max(e.rejected_samples for e in got),
+      "PAIR", node.count_subscribers("/agent_2/force"), flush=True)
+'''
+
+
+def test_an_agent_takes_its_inputs_as_one_message_or_the_pair_and_each_sample_once():
+    agent = Process(agent_command("agent_id:=2", "neighbors:=[1,3]", "num_agents:=4", "sample_time:=0.01"), "agent2")
+    feeder = python(SWITCHER, "switcher")
+    try:
+        assert feeder.wait(timeout=90) == 0, feeder.output() + agent.output()
+    finally:
+        feeder.stop()
+        agent.stop()
+    line = next(line for line in feeder.output().splitlines() if line.startswith("STAMPS"))
+    _, stamps, _, rejected, _, pair = line.split()
+    assert [int(s) for s in stamps.split(",")] == list(range(60))    # every sample, once, in order
+    assert int(rejected) == 0
+    assert int(pair) == 0               # the pair left, so that a bridge can stop sending it
+    assert "agent 2: inputs from /agent_2/input" in agent.output()

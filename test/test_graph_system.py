@@ -226,6 +226,8 @@ def test_record_all_topics_and_plots(tmp_path):
     for topic, _, _ in bags.read_messages(tmp_path / "run" / "all_topics"):
         counts[topic] = counts.get(topic, 0) + 1
     assert counts["/agent_3/exchange"] == 301 and counts["/rospo/joint_states"] == 301
+    # The split pair is published while something (here the recorder) subscribes to it.
+    assert counts["/agent_3/force"] == counts["/agent_3/contact_twist"] == counts["/agent_3/input"] == 301
     assert {p.name for p in (tmp_path / "run").glob("*.png")} == {
         "mass.png", "inertia.png", "z_c.png", "z_i.png", "omega.png", "v_c.png"}
 

@@ -82,6 +82,7 @@ def test_the_core_messages_survive_the_wire():
                  friction=(1.5, 0.0), rotational_friction=(math.nan, 0.2), z_norm2_sum=0.4, team_converged_age=11,
                  missed_samples=3, lost_messages=4, late_messages=5, stale_neighbors=1, z_i_std=0.001)
     raw = convert.estimate_bytes(e)
+    assert convert.estimate_head_from_raw(raw) == (e.stamp_ns, e.agent_id, e.sample)
     for got in (convert.estimate_from_raw(raw), convert.estimate_from_ros(deserialize_message(raw, LoadEstimate))):
         for f in ("agent_id", "sample", "stamp_ns", "mass", "inertia", "z_i", "z_c", "omega", "v_c", "stages_ready",
                   "rejected_samples", "rejected_messages", "mass_std", "inertia_std", "z_c_std", "converged",

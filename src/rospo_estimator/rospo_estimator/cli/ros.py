@@ -133,6 +133,7 @@ def play(bag, platform_path, graph_path, out, lockstep: bool, rate: float, args,
         for a in graph.agents:
             expected[f"/agent_{a}/force"] = 1
             expected[f"/agent_{a}/contact_twist"] = 1
+            expected[f"/agent_{a}/input"] = 1
             if link is None:
                 expected[f"/agent_{a}/exchange"] = graph.degree(a)
             else:

@@ -21,7 +21,7 @@ from geometry_msgs.msg import TwistStamped, WrenchStamped
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from rospo_msgs.msg import Exchange, LoadEstimate
+from rospo_msgs.msg import AgentInput, Exchange, LoadEstimate
 
 from rospo_estimator.io import bags
 from rospo_estimator.nodes import qos
@@ -31,8 +31,8 @@ from rospo_estimator.core.degradation import DegradationMonitor
 from rospo_estimator.core.params import EstimatorParams
 from rospo_estimator.nodes.util import declare_estimator_params, parameter_from_args, required, run
 from rospo_estimator.core.messages import Measurement
-from rospo_estimator.nodes.convert import (estimate_bytes, exchange_bytes, exchange_from_raw, to_ns, twist_from_raw,
-                                           wrench_bytes, wrench_from_raw)
+from rospo_estimator.nodes.convert import (estimate_bytes, exchange_bytes, exchange_from_raw, input_from_raw, to_ns,
+                                           twist_from_raw, wrench_bytes, wrench_from_raw)
 
 
 def default_name(args=None) -> str:
@@ -80,8 +80,14 @@ class AgentNode(Node):
         self._exchange_pub = self.create_publisher(Exchange, f"/agent_{agent_id}/exchange", pub_qos)
         self._estimate_pub = self.create_publisher(LoadEstimate, f"/agent_{agent_id}/estimate", qos.estimate_qos())
         # Raw CDR in and out (nodes/wire.py): rosidl's Python messages cost more than the step.
-        self.create_subscription(TwistStamped, f"/agent_{agent_id}/contact_twist", self._on_twist, in_qos, raw=True)
-        self.create_subscription(WrenchStamped, f"/agent_{agent_id}/force", self._on_wrench, in_qos, raw=True)
+        # Inputs as the pair of interfaces.md section 3, or as one AgentInput (rospo's bridge):
+        # once one of those comes, the pair is left, so that the bridge can stop sending it.
+        self._in_qos = in_qos
+        self._split_subs = []
+        self._subscribe_split()
+        self._combined = False
+        self._split_until: int | None = None     # newest stamp completed from the pair, when it was left
+        self.create_subscription(AgentInput, f"/agent_{agent_id}/input", self._on_input, in_qos, raw=True)
         for j in self.core.neighbors:
             self.create_subscription(Exchange, f"/agent_{j}/exchange",
                                      lambda raw, j=j: self._on_exchange(j, raw), in_qos, raw=True)
@@ -104,6 +110,29 @@ class AgentNode(Node):
                                f"mode {self.mode}, {ts}" + (", control on" if self.controller else ""))
 
     # -- inputs ---------------------------------------------------------------------------------
+    def _subscribe_split(self) -> None:
+        i, in_qos = self.agent_id, self._in_qos
+        self._split_subs = [
+            self.create_subscription(TwistStamped, f"/agent_{i}/contact_twist", self._on_twist, in_qos, raw=True),
+            self.create_subscription(WrenchStamped, f"/agent_{i}/force", self._on_wrench, in_qos, raw=True)]
+
+    def _on_input(self, raw: bytes) -> None:
+        sample = input_from_raw(raw)
+        if not self._combined:
+            self._combined = True
+            for sub in self._split_subs:
+                self.destroy_subscription(sub)
+            self._split_subs = []
+            self._twists.clear()
+            self._wrenches.clear()
+            self.get_logger().info(f"agent {self.agent_id}: inputs from /agent_{self.agent_id}/input "
+                                   f"(rospo's bridge); /contact_twist and /force left")
+        if self._split_until is not None:
+            if sample.stamp_ns <= self._split_until:
+                return             # had from the pair already
+            self._split_until = None
+        self._queue(sample)
+
     def _on_twist(self, raw: bytes) -> None:
         stamp, vx, vy = twist_from_raw(raw)
         self._pair(stamp, twist=(vx, vy))
@@ -113,19 +142,25 @@ class AgentNode(Node):
         self._pair(stamp, wrench=(fx, fy, tz))
 
     def _pair(self, stamp: int, twist=None, wrench=None) -> None:
+        if self._combined:
+            return                 # a half already on its way when the pair was left
         if twist is not None:
             self._twists[stamp] = twist
         if wrench is not None:
             self._wrenches[stamp] = wrench
         if stamp in self._twists and stamp in self._wrenches:
             fx, fy, tz = self._wrenches.pop(stamp)
-            self._ready.append(Measurement(stamp, self._twists.pop(stamp), (fx, fy), tz))
-            self._last_input = time.monotonic()
             if self.mode == "live":    # halves that will never be completed
                 for table in (self._twists, self._wrenches):
                     for old in [s for s in table if s < stamp]:
                         del table[old]
-            self._advance()
+            self._split_until = stamp if self._split_until is None else max(self._split_until, stamp)
+            self._queue(Measurement(stamp, self._twists.pop(stamp), (fx, fy), tz))
+
+    def _queue(self, sample: Measurement) -> None:
+        self._ready.append(sample)
+        self._last_input = time.monotonic()
+        self._advance()
 
     def _on_reference(self, msg: TwistStamped) -> None:
         v, w = (msg.twist.linear.x, msg.twist.linear.y), msg.twist.angular.z
@@ -193,6 +228,9 @@ class AgentNode(Node):
         if self._last_input is None:
             return
         quiet = time.monotonic() - self._last_input
+        if quiet > 1.0 and self._combined:        # rospo's bridge gone: listen to the pair again
+            self._combined = False
+            self._subscribe_split()
         if quiet > 1.0:
             self.get_logger().warning(f"agent {self.agent_id}: no input sample for {quiet:.0f} s "
                                       f"(/agent_{self.agent_id}/contact_twist and /force: is the bridge running?)")

@@ -4,7 +4,9 @@
 
 Subscribes /rospo/joint_states, /rospo/mocap/platform/pose and /rospo/mocap/turret_<i>/twist;
 publishes /agent_<i>/force (WrenchStamped, world) and /agent_<i>/contact_twist (TwistStamped,
-world) for agent i driving turret i, all on the stamps of turret_1's twist (see bridge_core).
+world) for agent i driving turret i, all on the stamps of turret_1's twist (see bridge_core);
+the same samples as one rospo_msgs/AgentInput each on /agent_<i>/input, which rospo's agents
+take instead (the pair is published only while something subscribes to it).
 With source:=mavlink, rotor speeds, servo angles and yaw come from a MAVLink 2 link instead.
 
 The way back (interfaces.md section 6): /agent_<i>/force_command (WrenchStamped, world) of
@@ -20,13 +22,15 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 
+from rospo_msgs.msg import AgentInput
+
 from rospo_estimator.io import bags
 from rospo_estimator.nodes import qos
 from rospo_estimator.io.bridge_core import Actuators, BridgeCore, CommandCore, yaw_from_quaternion
 from rospo_estimator.io.files import ConfigError, load_platform
 from rospo_estimator.nodes.util import required, run
-from rospo_estimator.nodes.convert import (joint_names, joint_state, joint_state_from_raw, pose_from_raw, stamp_header,
-                                           twist_bytes, twist_from_raw, wrench_bytes, wrench_from_raw)
+from rospo_estimator.nodes.convert import (input_bytes, joint_names, joint_state, joint_state_from_raw, pose_from_raw,
+                                           stamp_header, twist_bytes, twist_from_raw, wrench_bytes, wrench_from_raw)
 
 
 class BridgeNode(Node):
@@ -46,11 +50,17 @@ class BridgeNode(Node):
             raise SystemExit(f"bridge: {exc}") from None
         p = self.platform
         self.core = BridgeCore(p.thrust_coefficient, p.turrets, p.servo_offsets, self.mode == "lockstep")
-        in_qos, out_qos = qos.input_qos(self.mode), qos.publisher_qos(self.mode)
+        in_qos, out_qos = qos.input_qos(self.mode, qos.SOURCE_DEPTH), qos.publisher_qos(self.mode)
         n = len(p.turrets)
         self._force_pubs = [self.create_publisher(WrenchStamped, f"/agent_{i}/force", out_qos) for i in range(1, n + 1)]
         self._twist_pubs = [self.create_publisher(TwistStamped, f"/agent_{i}/contact_twist", out_qos)
                             for i in range(1, n + 1)]
+        # Every sample also as one AgentInput per robot, and the split pair above only while
+        # something subscribes to it: rospo's agents take the one and leave the pair, and one
+        # delivery per robot and sample instead of two is what keeps the graph up at 500 Hz.
+        self._input_pubs = [self.create_publisher(AgentInput, f"/agent_{i}/input", out_qos) for i in range(1, n + 1)]
+        self._split = [(True, True)] * n
+        self.create_timer(0.2, self._watch_split)
         # Raw CDR in and out (nodes/wire.py): rosidl's Python messages cost more than the work.
         for i, turret in enumerate(p.turrets):
             self.create_subscription(TwistStamped, bags.turret_twist(turret),
@@ -115,9 +125,23 @@ class BridgeNode(Node):
     def _flush(self) -> None:
         for stamp, rows in self.core.resolve():
             for i, (velocity, force) in enumerate(rows):
-                self._force_pubs[i].publish(wrench_bytes(stamp, *force))
-                self._twist_pubs[i].publish(twist_bytes(stamp, *velocity))
+                self._input_pubs[i].publish(input_bytes(stamp, velocity, force))
+                want_force, want_twist = self._split[i]
+                if want_force:
+                    self._force_pubs[i].publish(wrench_bytes(stamp, *force))
+                if want_twist:
+                    self._twist_pubs[i].publish(twist_bytes(stamp, *velocity))
             self.published += 1
+
+    def _watch_split(self) -> None:
+        split = [(f.get_subscription_count() > 0, t.get_subscription_count() > 0)
+                 for f, t in zip(self._force_pubs, self._twist_pubs)]
+        if split != self._split:
+            wanted = [f"/agent_{i + 1}/{name}" for i, pair in enumerate(split)
+                      for name, on in zip(("force", "contact_twist"), pair) if on]
+            self.get_logger().info("bridge: the split pair published on " + (", ".join(wanted) or "no topic")
+                                   + " (subscribed to); /agent_<i>/input on every one")
+        self._split = split
 
     def close(self) -> None:
         a = self.commands.actuators

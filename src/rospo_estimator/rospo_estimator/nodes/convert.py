@@ -178,6 +178,21 @@ def wrench_bytes(stamp: int, fx: float, fy: float, tz: float = 0.0) -> bytes:
     return wire.WRENCH_STAMPED.encode((stamp, "world", (fx, fy, 0.0), (0.0, 0.0, tz)))
 
 
+def input_bytes(stamp: int, velocity, force, torque: float = 0.0) -> bytes:
+    """A rospo_msgs/AgentInput: one robot's sample, velocity and force together."""
+    return wire.AGENT_INPUT.encode((stamp, "world", (velocity[0], velocity[1], 0.0), (force[0], force[1], 0.0), torque))
+
+
+def input_from_raw(raw) -> Measurement:
+    v = wire.AGENT_INPUT.decode(raw)
+    if v is None:
+        from rospo_msgs.msg import AgentInput
+        msg = _fallback(raw, AgentInput)
+        return Measurement(to_ns(msg.header.stamp), (msg.velocity.x, msg.velocity.y), (msg.force.x, msg.force.y),
+                           msg.torque)
+    return Measurement(v[0], v[2][:2], v[3][:2], v[4])
+
+
 def exchange_bytes(m: ExchangeMessage) -> bytes:
     return wire.EXCHANGE.encode((m.stamp_ns, "world", m.agent_id, m.sample, m.degree, m.velocity, m.centroid, m.omega,
                                  m.edge_ids, m.edge_z, m.flow, m.team_age, m.converged_age, m.departed_ids,
@@ -220,3 +235,12 @@ def estimate_from_raw(raw) -> Estimate:
                     rotational_friction=rotational_friction, z_norm2_sum=z_norm2_sum,
                     team_converged_age=team_converged_age, missed_samples=missed_samples, lost_messages=lost_messages,
                     late_messages=late_messages, stale_neighbors=stale_neighbors, z_i_std=z_i_std)
+
+
+def estimate_head_from_raw(raw) -> tuple[int, int, int]:
+    """A LoadEstimate's stamp, agent_id and sample, without reading the rest."""
+    v = wire.LOAD_ESTIMATE_HEAD.decode(raw)
+    if v is None:
+        e = estimate_from_raw(raw)
+        return e.stamp_ns, e.agent_id, e.sample
+    return v[0], v[2], v[-1]

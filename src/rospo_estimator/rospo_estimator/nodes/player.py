@@ -19,7 +19,7 @@ from rospo_msgs.msg import LoadEstimate
 from rospo_estimator.histogram import LogHistogram
 from rospo_estimator.io import bags
 from rospo_estimator.nodes import qos
-from rospo_estimator.nodes.convert import estimate_from_raw
+from rospo_estimator.nodes.convert import estimate_from_raw, estimate_head_from_raw
 
 GIVE_UP_S = 20.0   # lockstep: no agent progressed for this long, something is broken
 
@@ -70,7 +70,7 @@ class Player(Node):
         super().__init__("rospo_player")
         self.bag, self.agents, self.grid_topic = bag, list(agents), grid_topic
         self.mode, self.rate, self.window = mode, rate, window
-        self.last_estimate = {a: None for a in self.agents}
+        self._last_raw = {a: None for a in self.agents}     # each agent's newest estimate, as sent
         self.received = {a: 0 for a in self.agents}
         self.handled = {a: 0 for a in self.agents}
         self.recorded = []                                # (topic, msgtype, stamp ns, bytes) with record_all
@@ -104,23 +104,28 @@ class Player(Node):
     def _graph_topics(self):
         out = [(f"/agent_{a}/{name}", kind) for a in self.agents for name, kind in (
             ("force", "geometry_msgs/msg/WrenchStamped"), ("contact_twist", "geometry_msgs/msg/TwistStamped"),
-            ("exchange", "rospo_msgs/msg/Exchange"))]
+            ("exchange", "rospo_msgs/msg/Exchange"), ("input", "rospo_msgs/msg/AgentInput"))]
         return out + list(self.topics.items())
 
     def _on_raw(self, topic, msgtype, raw) -> None:
         self.recorded.append((topic, msgtype, time.time_ns(), bytes(raw)))
 
+    @property
+    def last_estimate(self) -> dict:
+        """Each agent's newest estimate (None before its first)."""
+        return {a: None if raw is None else estimate_from_raw(raw) for a, raw in self._last_raw.items()}
+
     def _on_estimate(self, agent: int, raw: bytes) -> None:
         now = time.monotonic()
-        e = estimate_from_raw(raw)
-        if e.agent_id != agent:
+        stamp, agent_id, sample = estimate_head_from_raw(raw)    # the rest is read only when asked for
+        if agent_id != agent:
             return
         if self._writer is not None:
-            self._writer.write_raw(f"/agent_{agent}/estimate", bags.LOAD_ESTIMATE, bytes(raw), e.stamp_ns)
+            self._writer.write_raw(f"/agent_{agent}/estimate", bags.LOAD_ESTIMATE, bytes(raw), stamp)
         self.received[agent] += 1
-        self.last_estimate[agent] = e
-        self.handled[agent] = max(self.handled[agent], e.sample + 1)
-        sent = self._sent_at.get(e.stamp_ns)
+        self._last_raw[agent] = raw
+        self.handled[agent] = max(self.handled[agent], sample + 1)
+        sent = self._sent_at.get(stamp)
         if sent is not None:
             self.stats.processed[agent] += 1
             self.stats.latency[agent].add(now - sent)

@@ -8,12 +8,19 @@ live: inputs and exchange are sensor-like: BEST_EFFORT, shallow. A late sample i
   than the next one, the consensus in running-sum form survives lost exchange messages, and a
   reliable link would let one slow reader stall its writer. Publishers stay RELIABLE, which
   matches both kinds of subscriber (a best-effort writer would not match a reliable reader).
+  The bridge's inputs (the player's or the lab's topics) are kept 100 deep, the agents' 10: a
+  source that was held off the CPU sends its backlog in a burst, which a shallow queue would
+  drop for every robot at once (4 robots at 500 Hz: 98.2-99.2 % -> 99.4-99.8 % of the samples
+  estimated), while an agent that works off a backlog of its own runs late against its
+  neighbours, which costs the edges more than a lost sample (100 deep there, the end robots'
+  z_i never settled).
 estimate: RELIABLE in both modes, so that a recorder gets every estimate; VOLATILE, since a
   late joiner wants new estimates, not history.
 """
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 LOCKSTEP_DEPTH = 2000
+SOURCE_DEPTH = 100
 
 
 def publisher_qos(mode: str) -> QoSProfile:
@@ -24,10 +31,10 @@ def publisher_qos(mode: str) -> QoSProfile:
                       durability=DurabilityPolicy.VOLATILE)
 
 
-def input_qos(mode: str) -> QoSProfile:
+def input_qos(mode: str, depth: int = 10) -> QoSProfile:
     if mode == "lockstep":
         return publisher_qos(mode)
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.BEST_EFFORT,
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth, reliability=ReliabilityPolicy.BEST_EFFORT,
                       durability=DurabilityPolicy.VOLATILE)
 
 

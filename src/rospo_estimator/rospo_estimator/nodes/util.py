@@ -1,5 +1,6 @@
 """What every rospo node shares: parameter declaration from dataclasses, the spin loop, shutdown."""
 import dataclasses
+import os
 import signal
 
 import rclpy
@@ -89,6 +90,19 @@ def _stop_once(signum, frame) -> None:
     _STOP.append(signum)
 
 
+def _spin_profiled(node) -> None:
+    """ROSPO_PROFILE=DIR: the spin under cProfile, written to DIR/<node name>.prof at the end
+    (wall-clock times: on a full machine they include the time the process waited for a core)."""
+    import cProfile
+    profile = cProfile.Profile()
+    profile.enable()
+    try:
+        spin(node)
+    finally:
+        profile.disable()
+        profile.dump_stats(os.path.join(os.environ["ROSPO_PROFILE"], f"{node.get_name()}.prof"))
+
+
 def run(make_node, argv=None) -> None:
     """Our own signal handling, not rclpy's: rclpy's shuts the context down at once, so the
     node's last log lines could not reach /rosout."""
@@ -100,7 +114,10 @@ def run(make_node, argv=None) -> None:
     node = None
     try:
         node = make_node()
-        spin(node)
+        if os.environ.get("ROSPO_PROFILE"):
+            _spin_profiled(node)
+        else:
+            spin(node)
     except SystemExit as exc:
         if exc.code not in (None, 0):
             print(exc.code if isinstance(exc.code, str) else f"exit {exc.code}", flush=True)
