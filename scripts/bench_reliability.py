@@ -86,6 +86,17 @@ def offline_hour(where: Path) -> dict:
     return {"wall_s": wall, "peak_mb": int(run.stdout.split()[-1]) / 1024, "metrics": metrics}
 
 
+def play_hour(where: Path, domain: int) -> dict:
+    """The same hour through `play --lockstep` (bridge, agents, player): wall time, start-up (to
+    the first sample out), every process's peak memory."""
+    exp = experiment("4@100", 3600.0, where)
+    started = time.perf_counter()
+    metrics = play(exp, where / "hour_play", domain, "--lockstep")
+    if "error" not in metrics:
+        metrics["wall_total_s"] = time.perf_counter() - started
+    return metrics
+
+
 def _err(q: str, x) -> str:
     if x is None or x != x:
         return "NaN"
@@ -132,7 +143,8 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--duration", type=float, default=60.0, help="seconds of each experiment")
     parser.add_argument("--cases", default="all", help="comma-separated case names, or all")
-    parser.add_argument("--long", action="store_true", help="also the one-hour bag offline (about 5 min)")
+    parser.add_argument("--long", action="store_true",
+                        help="also the one-hour bag offline (about 5 min) and played in lockstep (about 30 min)")
     parser.add_argument("--keep", type=Path, help="keep experiments and runs here")
     args = parser.parse_args()
     where = args.keep or Path(tempfile.mkdtemp(prefix="rospo_reliability_"))
@@ -170,6 +182,15 @@ def main() -> None:
             print(f"\none hour at 100 Hz, offline: {hour['wall_s']:.0f} s wall, peak memory {hour['peak_mb']:.0f} MB")
             print(HEADER.splitlines()[0] + "\n" + HEADER.splitlines()[1])
             print(row("one hour, offline", hour["metrics"]))
+        played = play_hour(where, domain + len(cases))
+        if "error" in played:
+            print(f"one hour played in lockstep: failed: {played['error']}")
+        else:
+            peak = played.get("peak_rss_mb_per_process", {})
+            print(f"\none hour at 100 Hz, played in lockstep: {played['wall_total_s']:.0f} s wall, start-up "
+                  f"{played.get('startup_s', float('nan')):.1f} s, peak memory "
+                  + ", ".join(f"{name} {mb:.0f} MB" for name, mb in sorted(peak.items())))
+            print(row("one hour, play --lockstep", played))
 
 
 if __name__ == "__main__":

@@ -94,6 +94,18 @@ class Launched:
                 pass
         return out
 
+    def peak_rss_mb(self) -> dict[str, float]:
+        """Each running process's peak resident memory so far (VmHWM), MB."""
+        out = {}
+        for name, p in self.procs.items():
+            try:
+                for line in Path(f"/proc/{p.pid}/status").read_text().splitlines():
+                    if line.startswith("VmHWM:"):
+                        out[name] = int(line.split()[1]) / 1024
+            except (OSError, IndexError, ValueError):
+                pass
+        return out
+
     def kill(self, name: str) -> None:
         p = self.procs[name]
         if p.poll() is None:

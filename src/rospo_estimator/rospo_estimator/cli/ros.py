@@ -1,4 +1,5 @@
 """The commands of scripts/rospo that run the ROS graph: play, demo, topics, echo."""
+import resource
 import sys
 import threading
 import time
@@ -67,6 +68,7 @@ def play(bag, platform_path, graph_path, out, lockstep: bool, rate: float, args,
     """Bridge + one agent process per robot + this process as player and recorder. Agents in
     `external` are not started here: they run elsewhere (their robot, another host) and are
     waited for on the graph like the others."""
+    started = time.monotonic()        # start-up: from here to the first sample out
     from rospo_bringup.launcher import Launched, NodeSpec, node_specs
 
     from rospo_estimator.io import bags
@@ -147,10 +149,13 @@ def play(bag, platform_path, graph_path, out, lockstep: bool, rate: float, args,
                     timers.append(threading.Timer(at, action, args=(f"agent_{agent}",)))
                     timers[-1].start()
             cpu0, t0, own0 = launched.cpu_seconds(), time.monotonic(), time.process_time()
+            startup_s = t0 - started
             stats = node.play(progress=progress, dead=None if kill or restart else launched.dead)
         except RuntimeError as exc:           # the graph did not come up, or a node died
             _fail(f"{exc} (node logs in {out / 'logs'})")
         cpu1, elapsed, own1 = launched.cpu_seconds(), time.monotonic() - t0, time.process_time()
+        peak = launched.peak_rss_mb()
+        peak["player"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
         last_estimates, recorded = node.last_estimate, node.recorded
     finally:
         for timer in timers:
@@ -173,6 +178,7 @@ def play(bag, platform_path, graph_path, out, lockstep: bool, rate: float, args,
     extra = {"mode": mode, "rate": rate, "reference_source": source, "samples_sent": stats.samples_sent,
              "wall_time_s": stats.wall_s, "samples_per_s": stats.samples_sent / max(1e-9, stats.wall_s),
              "cpu_fraction_per_process": cpu, "pacing_stalls": stats.stalls,
+             "startup_s": startup_s, "peak_rss_mb_per_process": peak,
              "live": live_figures(stats, graph.agents, total)}
     metrics = write_run(scorer, out, extra=extra, plots=not getattr(args, "no_plots", False))
     print(summary_table(metrics))
