@@ -50,7 +50,7 @@ class BridgeNode(Node):
             raise SystemExit(f"bridge: {exc}") from None
         p = self.platform
         self.core = BridgeCore(p.thrust_coefficient, p.turrets, p.servo_offsets, self.mode == "lockstep")
-        in_qos, out_qos = qos.input_qos(self.mode, qos.SOURCE_DEPTH), qos.publisher_qos(self.mode)
+        in_qos, out_qos = qos.input_qos(self.mode), qos.publisher_qos(self.mode)
         n = len(p.turrets)
         self._force_pubs = [self.create_publisher(WrenchStamped, f"/agent_{i}/force", out_qos) for i in range(1, n + 1)]
         self._twist_pubs = [self.create_publisher(TwistStamped, f"/agent_{i}/contact_twist", out_qos)

@@ -8,19 +8,16 @@ live: inputs and exchange are sensor-like: BEST_EFFORT, shallow. A late sample i
   than the next one, the consensus in running-sum form survives lost exchange messages, and a
   reliable link would let one slow reader stall its writer. Publishers stay RELIABLE, which
   matches both kinds of subscriber (a best-effort writer would not match a reliable reader).
-  The bridge's inputs (the player's or the lab's topics) are kept 100 deep, the agents' 10: a
-  source that was held off the CPU sends its backlog in a burst, which a shallow queue would
-  drop for every robot at once (4 robots at 500 Hz: 98.2-99.2 % -> 99.4-99.8 % of the samples
-  estimated), while an agent that works off a backlog of its own runs late against its
-  neighbours, which costs the edges more than a lost sample (100 deep there, the end robots'
-  z_i never settled).
+  A deeper queue does not help: an agent that works off a backlog runs late against its
+  neighbours, which costs the edges more than a lost sample (100 deep, the end robots' z_i
+  never settled at 500 Hz); 100 deep at the bridge alone gave 98.1-99.8 % of the samples
+  estimated at 500 Hz over three runs, 10 deep 98.2-99.2 %: no clear gain.
 estimate: RELIABLE in both modes, so that a recorder gets every estimate; VOLATILE, since a
   late joiner wants new estimates, not history.
 """
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 LOCKSTEP_DEPTH = 2000
-SOURCE_DEPTH = 100
 
 
 def publisher_qos(mode: str) -> QoSProfile:
@@ -31,10 +28,10 @@ def publisher_qos(mode: str) -> QoSProfile:
                       durability=DurabilityPolicy.VOLATILE)
 
 
-def input_qos(mode: str, depth: int = 10) -> QoSProfile:
+def input_qos(mode: str) -> QoSProfile:
     if mode == "lockstep":
         return publisher_qos(mode)
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth, reliability=ReliabilityPolicy.BEST_EFFORT,
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.BEST_EFFORT,
                       durability=DurabilityPolicy.VOLATILE)
 
 
