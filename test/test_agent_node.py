@@ -2,6 +2,15 @@
 from processes import Process, python
 from rospo_bringup.launcher import NodeSpec, executable_path
 
+# Until the agent subscribes to every topic of WAIT_FOR, then a little more for the matching.
+WAIT_FOR_AGENT = r'''
+end = time.monotonic() + 30
+while time.monotonic() < end and not all(node.count_subscribers(t) for t in WAIT_FOR):
+    rclpy.spin_once(node, timeout_sec=0.1)
+for _ in range(5):
+    rclpy.spin_once(node, timeout_sec=0.1)
+'''
+
 FEEDER = r'''
 import sys, time, rclpy
 from geometry_msgs.msg import TwistStamped, WrenchStamped
@@ -13,11 +22,8 @@ node.create_subscription(LoadEstimate, "/agent_2/estimate", got.append, 100)
 node.create_subscription(Exchange, "/agent_2/exchange", exchanged.append, 100)
 twist = node.create_publisher(TwistStamped, "/agent_2/contact_twist", 100)
 force = node.create_publisher(WrenchStamped, "/agent_2/force", 100)
-end = time.monotonic() + 30
-while time.monotonic() < end and not (node.count_subscribers("/agent_2/force") and node.count_subscribers("/agent_2/contact_twist")):
-    rclpy.spin_once(node, timeout_sec=0.1)
-for _ in range(5):
-    rclpy.spin_once(node, timeout_sec=0.1)
+WAIT_FOR = ("/agent_2/force", "/agent_2/contact_twist")
+''' + WAIT_FOR_AGENT + r'''
 gap = range(40, 60) if len(sys.argv) > 2 and sys.argv[2] == "gap" else ()
 for k in range(int(sys.argv[1]) if len(sys.argv) > 1 else 50):
     if k in gap:                           # lost on the way: never published
@@ -157,11 +163,8 @@ node.create_subscription(LoadEstimate, "/agent_2/estimate", got.append, 100)
 twist = node.create_publisher(TwistStamped, "/agent_2/contact_twist", 100)
 force = node.create_publisher(WrenchStamped, "/agent_2/force", 100)
 both = node.create_publisher(AgentInput, "/agent_2/input", 100)
-end = time.monotonic() + 30
-while time.monotonic() < end and not (node.count_subscribers("/agent_2/force") and node.count_subscribers("/agent_2/input")):
-    rclpy.spin_once(node, timeout_sec=0.1)
-for _ in range(5):
-    rclpy.spin_once(node, timeout_sec=0.1)
+WAIT_FOR = ("/agent_2/force", "/agent_2/input")
+''' + WAIT_FOR_AGENT + r'''
 for k in range(60):
     t, w, i = TwistStamped(), WrenchStamped(), AgentInput()
     for m in (t, w, i):

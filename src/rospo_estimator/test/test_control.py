@@ -105,6 +105,21 @@ def test_live_command_core_goes_on_without_a_silent_robot():
     assert b[0] == 300 and b[1][1][0] == 0.0              # beyond it: that turret idles
 
 
+def test_command_core_keeps_the_yaw_of_the_last_seconds_only():
+    """Without control no command ever comes: an hour of yaw at 100 Hz must not pile up in the
+    bridge (it did: 9 MB in 15 min). A command within the window still finds its yaw."""
+    core = CommandCore(Actuators(1.0, [0.0]), 1, lockstep=True)
+    step = 10_000_000
+    for k in range(360_000):
+        core.platform_yaw(k * step, 1e-6 * k)
+    kept = len(core.yaw.stamps)
+    assert core.yaw_kept_ns // step <= kept <= core.yaw_kept_ns // step + 2
+    stamp = (360_000 - 50) * step                         # half a second back
+    core.force_command(0, stamp, 1.0, 0.0)
+    ((out, joints, _),) = core.resolve()
+    assert out == stamp and joints[0][1] == pytest.approx(-1e-6 * (360_000 - 50))
+
+
 def test_the_excitation_couples_cancel_and_only_the_push_moves_the_centroid():
     """Before any estimate: each edge's couple sums to zero over the team, so the net force is
     n times the common push, whatever the graph."""

@@ -211,10 +211,17 @@ class CommandCore:
         self.lockstep = lockstep
         self.timeout_ns = timeout_ns
         self.yaw = Stream()
+        self.yaw_kept_ns = 2_000_000_000
         self._pending: dict[int, dict[int, tuple[float, float]]] = {}
         self._newest: list[tuple[int, tuple[float, float]] | None] = [None] * num_turrets
         self.sent = 0
         self.rejected = 0
+
+    def platform_yaw(self, stamp: int, yaw: float) -> None:
+        """The yaw at a sample, kept for yaw_kept_ns: a command comes a few samples after its
+        sample, and without commands (no control) the yaw must not pile up for the whole run."""
+        self.yaw.add(stamp, yaw)
+        self.yaw.forget_before(stamp - self.yaw_kept_ns)
 
     def force_command(self, index: int, stamp: int, fx: float, fy: float) -> None:
         if not (math.isfinite(fx) and math.isfinite(fy)):

@@ -161,7 +161,7 @@ class _BothWays:
 
     def platform_yaw(self, stamp: int, yaw: float) -> None:
         self._core.platform_yaw(stamp, yaw)
-        self._commands.yaw.add(stamp, yaw)
+        self._commands.platform_yaw(stamp, yaw)
 
     def __getattr__(self, name):
         return getattr(self._core, name)
