@@ -56,9 +56,7 @@ def step_costs(n: int, seconds: float) -> dict:
     """Time every robot's step separately, before its fits start and while they run (a solve
     every fit_solve_period makes the mean larger than the median); bytes of its exchange
     message; its memory."""
-    from rclpy.serialization import serialize_message
-
-    from rospo_estimator.nodes.convert import exchange_to_ros
+    from rospo_estimator.nodes.convert import exchange_bytes
     traj = PlatformSimulator(ring_scenario(n, duration=seconds)).run()
     sc = traj.scenario
     graph = Graph.build(range(1, n + 1), sc.edges)
@@ -83,7 +81,7 @@ def step_costs(n: int, seconds: float) -> dict:
         outbox = new
     gc.enable()
     per_agent_memory = state_memory(graph, params, samples[: len(samples) // 2])
-    sent = len(serialize_message(exchange_to_ros(outbox[1])))
+    sent = len(exchange_bytes(outbox[1]))          # the CDR the agent publishes
     if not fitting:             # a long ring's centroid settles late: its fits had not started
         fitting = [math.nan]
     return {"n": n, "warmup_median_us": statistics.median(times) / 1e3,

@@ -44,36 +44,6 @@ def joint_state(stamp: int, names: list[str], joints) -> JointState:
     return msg
 
 
-def measurement(twist: TwistStamped, wrench: WrenchStamped) -> Measurement:
-    return Measurement(to_ns(twist.header.stamp), (twist.twist.linear.x, twist.twist.linear.y),
-                       (wrench.wrench.force.x, wrench.wrench.force.y), wrench.wrench.torque.z)
-
-
-def exchange_to_ros(m: ExchangeMessage) -> Exchange:
-    msg = Exchange()
-    stamp_header(msg.header, m.stamp_ns)
-    msg.agent_id = m.agent_id
-    msg.sample = m.sample
-    msg.degree = m.degree
-    msg.velocity = list(m.velocity)
-    msg.centroid = list(m.centroid)
-    msg.omega = m.omega
-    msg.edge_ids = list(m.edge_ids)
-    msg.edge_z = list(m.edge_z)
-    msg.flow = list(m.flow)
-    msg.team_age = m.team_age
-    msg.converged_age = m.converged_age
-    msg.departed_ids = list(m.departed_ids)
-    msg.departed_z = list(m.departed_z)
-    msg.com = list(m.com)
-    msg.com_std = m.com_std
-    msg.com_age = m.com_age
-    msg.com_source = m.com_source
-    msg.com_session = m.com_session
-    msg.edge_lag = list(m.edge_lag)
-    return msg
-
-
 def exchange_from_ros(msg: Exchange) -> ExchangeMessage:
     return ExchangeMessage(agent_id=msg.agent_id, sample=msg.sample, stamp_ns=to_ns(msg.header.stamp),
                            degree=msg.degree, velocity=(float(msg.velocity[0]), float(msg.velocity[1])),
@@ -86,37 +56,6 @@ def exchange_from_ros(msg: Exchange) -> ExchangeMessage:
                            com=(float(msg.com[0]), float(msg.com[1])), com_std=msg.com_std, com_age=int(msg.com_age),
                            com_source=int(msg.com_source), com_session=int(msg.com_session),
                            edge_lag=tuple(int(v) for v in msg.edge_lag))
-
-
-def estimate_to_ros(e: Estimate) -> LoadEstimate:
-    msg = LoadEstimate()
-    stamp_header(msg.header, e.stamp_ns)
-    msg.agent_id = e.agent_id
-    msg.mass = e.mass
-    msg.inertia = e.inertia
-    msg.z_i.x, msg.z_i.y = e.z_i
-    msg.z_c.x, msg.z_c.y = e.z_c
-    msg.omega = e.omega
-    msg.v_c.x, msg.v_c.y = e.v_c
-    msg.sample = e.sample
-    msg.stages_ready = e.stages_ready
-    msg.rejected_samples = e.rejected_samples
-    msg.rejected_messages = e.rejected_messages
-    msg.mass_std = e.mass_std
-    msg.inertia_std = e.inertia_std
-    msg.z_c_std = e.z_c_std
-    msg.converged = e.converged
-    msg.identified = e.identified
-    msg.friction = list(e.friction)
-    msg.rotational_friction = list(e.rotational_friction)
-    msg.z_norm2_sum = e.z_norm2_sum
-    msg.team_converged_age = e.team_converged_age
-    msg.missed_samples = e.missed_samples
-    msg.lost_messages = e.lost_messages
-    msg.late_messages = e.late_messages
-    msg.stale_neighbors = e.stale_neighbors
-    msg.z_i_std = e.z_i_std
-    return msg
 
 
 def estimate_from_ros(m: LoadEstimate) -> Estimate:

@@ -35,9 +35,8 @@ class Layout:
     """One message type's field kinds, in order; decode and encode its little-endian CDR."""
 
     def __init__(self, *kinds: str):
-        self.kinds = kinds
         self._segments = self._split(kinds)
-        self._structs: dict[tuple[int, int], tuple[struct.Struct, int]] = {}
+        self._structs: dict[tuple[int, int], struct.Struct] = {}
 
     @staticmethod
     def _split(kinds):
@@ -52,21 +51,20 @@ class Layout:
         segments.append((tuple(run), None))
         return segments
 
-    def _struct(self, index: int, offset: int) -> tuple[struct.Struct, int]:
+    def _struct(self, index: int, offset: int) -> struct.Struct:
         """The struct of segment `index` starting at data offset `offset` (alignment depends on
-        offset mod 8 only), and the number of values it yields."""
+        offset mod 8 only)."""
         key = (index, offset % 8)
         found = self._structs.get(key)
         if found is None:
-            fmt, pos, count = "<", offset, 0
+            fmt, pos = "<", offset
             for kind in self._segments[index][0]:
                 codes = _codes(kind)
                 size = _SIZE[codes[0]]
                 pad = -pos % size
                 fmt += "x" * pad + codes
                 pos += pad + size * len(codes)
-                count += len(codes)
-            found = self._structs[key] = (struct.Struct(fmt), count)
+            found = self._structs[key] = struct.Struct(fmt)
         return found
 
     def decode(self, buf) -> list | None:
@@ -81,7 +79,7 @@ class Layout:
     def _decode(self, data) -> list:
         out, pos = [], 0
         for index, (run, variable) in enumerate(self._segments):
-            s, _ = self._struct(index, pos)
+            s = self._struct(index, pos)
             values = s.unpack_from(data, pos)
             pos += s.size
             self._collect(run, values, out)
@@ -131,7 +129,7 @@ class Layout:
         """CDR bytes for the field values in order (fixed arrays and sequences as sequences)."""
         parts, pos, it = [_LITTLE], 0, iter(values)
         for index, (run, variable) in enumerate(self._segments):
-            s, _ = self._struct(index, pos)
+            s = self._struct(index, pos)
             flat = []
             for kind in run:
                 value = next(it)
