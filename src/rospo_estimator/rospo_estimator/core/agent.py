@@ -11,6 +11,7 @@ import math
 from collections import deque
 from collections.abc import Mapping, Sequence
 
+from rospo_estimator.core.arrival_lag import ArrivalLag
 from rospo_estimator.core.average_consensus import AverageConsensus
 from rospo_estimator.core.centroid import CentroidConsensus, agreed_edge
 from rospo_estimator.core.edge import EdgeEstimator
@@ -51,7 +52,7 @@ _MAX_WEIGHT = 1e6
 # varying age, and a rotating state's average jitters by centimetres from one sample to the
 # next, while the offset itself only drifts.
 _MEAN_TIME = 0.5
-_LAG_HOLD = 2.0        # s a larger pairing lag is held before it may come down by one sample
+_LAG_WINDOW = 2.0      # s of a neighbour's arrivals whose lag the consensus gain is set for
 _LOSS_TIME = 2.0       # s over which the fraction of input samples lost is averaged ...
 _MAX_LOSS = 0.15       # ... and above which this robot holds the team's fits
 
@@ -114,8 +115,7 @@ class AgentEstimator:
         self._edge_stamp: dict[int, int] = {}
         self._sent: ExchangeMessage | None = None
         self._weights: dict[int, float] = {}    # W_ij by the neighbour's degree
-        self._lags: dict[int, tuple[int, int]] = {}   # per neighbour: pairing lag held, samples held since
-        self._lag_hold = p.samples(_LAG_HOLD)
+        self._lags = {j: ArrivalLag(p.samples(_LAG_WINDOW)) for j in neighbors}   # per neighbour
         self._arrived_lag: dict[int, int] = {}       # per neighbour: the oldest message accepted this step
         self._kinematics_since: int | None = None
         self._own_age = 0                   # samples since our own z_i settled
@@ -373,29 +373,20 @@ class AgentEstimator:
 
     def _track_lags(self) -> None:
         """How old each neighbour's messages are when they arrive, in samples (1: the last
-        sample, as in lockstep): up at once, down by one per _LAG_HOLD s without a larger one.
-        Measured on arrival, so that a neighbour that died is not taken for a slow one."""
-        if not self._lags and not self._arrived_lag:
-            return
-        hold = self._lag_hold
+        sample, as in lockstep; see arrival_lag.py). Measured on arrival, so that a neighbour
+        that died is not taken for a slow one."""
         arrived = self._arrived_lag
-        for j in self.neighbors:
-            lag = arrived.get(j, 0)
-            held, since = self._lags.get(j, (1, 0))
-            if lag >= held:
-                self._lags[j] = (lag, 0)
-            elif since + 1 >= hold:
-                self._lags[j] = (max(1, held - 1), 0)
-            else:
-                self._lags[j] = (held, since + 1)
-        arrived.clear()
+        if arrived:
+            for j, lag in arrived.items():
+                self._lags[j].add(lag)
+            arrived.clear()
 
     def _edge_gain(self, theirs: ExchangeMessage) -> float:
         """The consensus gain on the edge to `theirs`: for the larger of the two ends' lags L,
         min(1, 0.6 pi / (2 L - 1)) (a delayed consensus step is stable below pi / (2 L - 1)
         times the Laplacian's largest eigenvalue, under 1.5 for Metropolis weights), times
         consensus_gain. Both ends compute the same: the sums stay exact."""
-        lag = self._lags.get(theirs.agent_id, (1, 0))[0]
+        lag = self._lags[theirs.agent_id].value
         if theirs.edge_lag:
             try:
                 lag = max(lag, theirs.edge_lag[theirs.edge_ids.index(self.agent_id)])
@@ -707,7 +698,7 @@ class AgentEstimator:
             departed_ids=tuple(self.departed) if self.departed else (),
             departed_z=tuple(v for z in self.departed.values() for v in z) if self.departed else (),
             com=self._com[0], com_std=self._com[1], com_age=self._com[2], com_source=self._com[3][0],
-            com_session=self._com[3][1], edge_lag=tuple(self._lags.get(j, (1, 0))[0] for j in self.neighbors))
+            com_session=self._com[3][1], edge_lag=tuple(self._lags[j].value for j in self.neighbors))
 
 
 def _precision(relative_std: float, p: EstimatorParams) -> float:

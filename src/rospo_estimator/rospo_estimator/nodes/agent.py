@@ -14,6 +14,7 @@ then the control law on the estimates.
 """
 import dataclasses
 import math
+import os
 import time
 from collections import deque
 
@@ -31,6 +32,7 @@ from rospo_estimator.core.degradation import DegradationMonitor
 from rospo_estimator.core.params import EstimatorParams
 from rospo_estimator.nodes.util import declare_estimator_params, parameter_from_args, required, run
 from rospo_estimator.core.messages import Measurement
+from rospo_estimator.trace import trace_line
 from rospo_estimator.nodes.convert import (estimate_bytes, exchange_bytes, exchange_from_raw, input_from_raw, to_ns,
                                            twist_from_raw, wrench_bytes, wrench_from_raw)
 
@@ -103,6 +105,7 @@ class AgentNode(Node):
             self._command_pub = self.create_publisher(WrenchStamped, f"/agent_{agent_id}/force_command", pub_qos)
             self.create_subscription(TwistStamped, bags.REFERENCE, self._on_reference, in_qos)
         self._monitor = DegradationMonitor(agent_id)
+        self._trace = _open_trace(agent_id)
         self._last_input: float | None = None         # monotonic time of the last input sample
         self.create_timer(1.0, self._watch_inputs)
         ts = f"Ts {sample_time:g} s" if sample_time else f"Ts from the first {_INFER_SAMPLES} input stamps"
@@ -211,6 +214,8 @@ class AgentNode(Node):
                         del box[old]
             sample = self._ready.popleft()
             self._check_rate(sample.stamp_ns)
+            if self._trace is not None:
+                self._trace.write(trace_line(sample, inbox))
             message, estimate = self.core.step(sample, inbox)
             self._exchange_pub.publish(exchange_bytes(message))
             if estimate is not None:
@@ -255,6 +260,8 @@ class AgentNode(Node):
 
     def close(self) -> None:
         c = self.core
+        if self._trace is not None:
+            self._trace.close()
         if self.controller is not None:
             at = self.controller.switched_at
             self.get_logger().info(f"agent {self.agent_id}: control " + (f"tracking since t = {at:.1f} s" if at is not None
@@ -264,6 +271,14 @@ class AgentNode(Node):
         if c.missed_samples or c.lost_messages or c.late_messages:
             self.get_logger().warning(f"agent {self.agent_id}: {c.missed_samples} input samples missed, "
                                       f"{c.lost_messages} neighbour messages lost, {c.late_messages} late")
+
+
+def _open_trace(agent_id: int):
+    """ROSPO_TRACE=DIR: every step's input sample and the neighbour messages it was handed, to
+    DIR/agent_<i>.trace, so that a live run's timing can be replayed in one process
+    (rospo_estimator.trace)."""
+    where = os.environ.get("ROSPO_TRACE")
+    return open(os.path.join(where, f"agent_{agent_id}.trace"), "w", buffering=1 << 16) if where else None
 
 
 def main(argv=None) -> None:

@@ -1,0 +1,122 @@
+"""A live run's timing replayed in one process (trace.py), and what such replays found: a few
+stalled messages must not slow the team's consensus for the rest of the run."""
+import math
+
+import pytest
+
+from scenarios import simulated
+from rospo_estimator.core.arrival_lag import ArrivalLag
+from rospo_estimator.core.graph import Graph
+from rospo_estimator.core.network import LiveNetwork
+from rospo_estimator.core.params import EstimatorParams
+from rospo_estimator.sim.inputs import agent_samples
+from rospo_estimator.trace import TraceError, TracedStep, read_trace, replay, trace_line
+
+
+class _Recording:
+    """An agent that writes its steps as the agent node does under ROSPO_TRACE."""
+
+    def __init__(self, agent, lines):
+        self.agent, self.lines = agent, lines
+        self.neighbors = agent.neighbors
+
+    def step(self, sample, inbox):
+        self.lines.append(trace_line(sample, inbox))
+        return self.agent.step(sample, inbox)
+
+
+def _setup(name="rospo_noisy", seconds=None):
+    traj = simulated(name)
+    graph = Graph.build(range(1, 5), traj.scenario.edges)
+    params = EstimatorParams(num_agents=4, sample_time=1 / traj.scenario.rate_hz)
+    samples = agent_samples(traj)
+    if seconds is not None:
+        samples = samples[:int(seconds * traj.scenario.rate_hz)]
+    return traj, graph, params, samples
+
+
+def test_a_traced_live_run_replays_to_the_same_estimates_bit_for_bit(tmp_path):
+    _, graph, params, samples = _setup()
+    net = LiveNetwork(graph, params, seed=3, max_delay=3, input_loss=0.02)
+    lines = {a: [] for a in graph.agents}
+    net.agents = {a: _Recording(agent, lines[a]) for a, agent in net.agents.items()}
+    live = net.run(samples)
+    traces = {}
+    for a, text in lines.items():
+        (tmp_path / f"agent_{a}.trace").write_text("".join(text))
+        traces[a] = read_trace(tmp_path / f"agent_{a}.trace")
+    again = replay(traces, graph, params)
+    for a in graph.agents:
+        expected = [r[a] for r in live if r[a] is not None]
+        got = [e for e in again[a] if e is not None]
+        assert len(got) == len(expected) > 0.9 * len(samples)
+        assert got == expected or all(_same(x, y) for x, y in zip(got, expected)), a
+    assert any(not math.isnan(e.inertia) for e in got)       # the comparison covers fitted values
+
+
+def _same(x, y) -> bool:
+    """Equal field by field, NaN equal to NaN."""
+    for name in x.__dataclass_fields__:
+        u, v = getattr(x, name), getattr(y, name)
+        if u != v and not (isinstance(u, float) and math.isnan(u) and math.isnan(v)):
+            flat_u = u if isinstance(u, tuple) else (u,)
+            flat_v = v if isinstance(v, tuple) else (v,)
+            if not all(a == b or (a != a and b != b) for a, b in zip(flat_u, flat_v)):
+                return False
+    return True
+
+
+def test_a_trace_that_is_not_causal_or_not_a_trace_is_refused(tmp_path):
+    _, graph, params, samples = _setup(seconds=0.1)
+    first = samples[0]
+    waits = {a: [TracedStep(first[a], {j: (5,) for j in graph.neighbors(a)})] for a in graph.agents}
+    with pytest.raises(TraceError, match="not causal"):
+        replay(waits, graph, params)
+    (tmp_path / "agent_1.trace").write_text("12 0.1 x\n")
+    with pytest.raises(TraceError, match="agent_1.trace:1"):
+        read_trace(tmp_path / "agent_1.trace")
+
+
+def test_the_arrival_lag_ignores_a_stall_and_follows_a_delay_that_lasts():
+    lag = ArrivalLag(window=400)
+    for k in range(2000):
+        lag.add(40 if k % 400 == 0 else 1)          # one message 40 samples late every 2 s
+        assert lag.value == 1
+    for _ in range(30):                             # a delay of 20 samples from now on
+        lag.add(20)
+    assert lag.value == 20
+    for _ in range(400):
+        lag.add(20)
+    assert lag.value == 20
+    for _ in range(400):                            # the delay is gone: 2 s later, so is the lag
+        lag.add(1)
+    assert lag.value == 1
+
+
+def test_robots_whose_messages_stall_now_and_then_still_fit_the_load():
+    """Replayed from a trace in which robot 2's messages stall for 40 samples (0.2 s at 200 Hz)
+    every 5 s and then come all at once, as a process taken off the CPU sends them. Live runs
+    of 6 robots at 200 Hz looked like this; holding the largest lag seen cut the consensus gain
+    to a few per cent for the rest of the run, and every robot fitted z_C 2-4 std off."""
+    traj, graph, params, samples = _setup("rospo_ideal")
+    rate = traj.scenario.rate_hz
+    period, stall = int(5 * rate), 40
+    traces = {a: [] for a in graph.agents}
+    for k, sample in enumerate(samples):
+        for a in graph.agents:
+            handed = {}
+            for j in graph.neighbors(a):
+                if j == 2 and 0 < k % period <= stall and k > period:
+                    continue                                   # held back
+                if j == 2 and k % period == stall + 1 and k > period:
+                    handed[j] = tuple(range(k - stall - 1, k))  # all at once
+                elif k > 0:
+                    handed[j] = (k - 1,)
+            traces[a].append(TracedStep(sample[a], handed))
+    out = replay(traces, graph, params)
+    z_c_size = traj.scenario.com_offset
+    for a in graph.agents:
+        last = [e for e in out[a] if e is not None][-1]
+        assert abs(last.inertia / traj.scenario.inertia - 1) < 0.01, (a, last.inertia)
+        assert abs(last.mass / traj.scenario.mass - 1) < 0.01, (a, last.mass)
+        assert math.dist(last.z_c, traj.z_c[len(samples) - 1]) < 0.2 * z_c_size, (a, last.z_c)
