@@ -33,8 +33,13 @@ def trace_line(sample: Measurement, inbox: Mapping) -> str:
 
 
 def read_trace(path) -> list[TracedStep]:
+    """A process that was killed can leave its last line cut off: a line without its newline
+    is dropped (it is written before the step it describes is taken)."""
+    text = Path(path).read_text()
+    if text and not text.endswith("\n"):
+        text = text[:text.rfind("\n") + 1]
     steps = []
-    for number, line in enumerate(Path(path).read_text().splitlines(), 1):
+    for number, line in enumerate(text.splitlines(), 1):
         try:
             head, _, tail = line.partition("|")
             stamp, vx, vy, fx, fy, tz = head.split()

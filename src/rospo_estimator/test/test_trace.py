@@ -75,6 +75,9 @@ def test_a_trace_that_is_not_causal_or_not_a_trace_is_refused(tmp_path):
     (tmp_path / "agent_1.trace").write_text("12 0.1 x\n")
     with pytest.raises(TraceError, match="agent_1.trace:1"):
         read_trace(tmp_path / "agent_1.trace")
+    line = trace_line(first[1], {})
+    (tmp_path / "agent_2.trace").write_text(line + line[:20])      # killed while writing
+    assert [step.sample for step in read_trace(tmp_path / "agent_2.trace")] == [first[1]]
 
 
 def test_the_arrival_lag_ignores_a_stall_and_follows_a_delay_that_lasts():

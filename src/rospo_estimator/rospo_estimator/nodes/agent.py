@@ -278,7 +278,9 @@ def _open_trace(agent_id: int):
     DIR/agent_<i>.trace, so that a live run's timing can be replayed in one process
     (rospo_estimator.trace)."""
     where = os.environ.get("ROSPO_TRACE")
-    return open(os.path.join(where, f"agent_{agent_id}.trace"), "w", buffering=1 << 16) if where else None
+    # Line-buffered: a robot killed mid-run leaves every step it took but the one it was
+    # writing, and its neighbours' traces name the messages it sent.
+    return open(os.path.join(where, f"agent_{agent_id}.trace"), "w", buffering=1) if where else None
 
 
 def main(argv=None) -> None:
