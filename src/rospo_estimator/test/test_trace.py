@@ -50,20 +50,8 @@ def test_a_traced_live_run_replays_to_the_same_estimates_bit_for_bit(tmp_path):
         expected = [r[a] for r in live if r[a] is not None]
         got = [e for e in again[a] if e is not None]
         assert len(got) == len(expected) > 0.9 * len(samples)
-        assert got == expected or all(_same(x, y) for x, y in zip(got, expected)), a
+        assert repr(got) == repr(expected), a            # repr of a float is exact, NaN included
     assert any(not math.isnan(e.inertia) for e in got)       # the comparison covers fitted values
-
-
-def _same(x, y) -> bool:
-    """Equal field by field, NaN equal to NaN."""
-    for name in x.__dataclass_fields__:
-        u, v = getattr(x, name), getattr(y, name)
-        if u != v and not (isinstance(u, float) and math.isnan(u) and math.isnan(v)):
-            flat_u = u if isinstance(u, tuple) else (u,)
-            flat_v = v if isinstance(v, tuple) else (v,)
-            if not all(a == b or (a != a and b != b) for a, b in zip(flat_u, flat_v)):
-                return False
-    return True
 
 
 def test_a_trace_that_is_not_causal_or_not_a_trace_is_refused(tmp_path):
@@ -97,7 +85,7 @@ def test_the_arrival_lag_ignores_a_stall_and_follows_a_delay_that_lasts():
 
 
 def test_robots_whose_messages_stall_now_and_then_still_fit_the_load():
-    """Replayed from a trace in which robot 2's messages stall for 40 samples (0.2 s at 200 Hz)
+    """Replayed from a trace in which robot 2's messages stall for 40 samples (0.4 s at 100 Hz)
     every 5 s and then come all at once, as a process taken off the CPU sends them. Live runs
     of 6 robots at 200 Hz looked like this; holding the largest lag seen cut the consensus gain
     to a few per cent for the rest of the run, and every robot fitted z_C 2-4 std off."""

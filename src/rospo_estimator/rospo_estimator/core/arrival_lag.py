@@ -18,7 +18,9 @@ class ArrivalLag:
         self._window: deque[int] = deque()
         self._size = max(1, window)
         self._counts = [0] * (MAX_LAG + 1)
-        self._allowed = quantile
+        # Arrivals that may be later than the lag: of a whole window from the start, since the
+        # first arrivals after start-up are often late.
+        self._allowed_later = int((1.0 - quantile) * self._size)
         self._every = max(1, every)
         self._since = 0
         self.value = 1            # as in lockstep: the last sample's message
@@ -39,9 +41,8 @@ class ArrivalLag:
             self.value = self._quantile()
 
     def _quantile(self) -> int:
-        """The smallest lag L with at most (1 - quantile) of a whole window later than L (a
-        whole one from the start: the first arrivals after start-up are often late)."""
-        allowed = int((1.0 - self._allowed) * self._size)
+        """The smallest lag L with at most (1 - quantile) of a window later than L."""
+        allowed = self._allowed_later
         later = 0
         counts = self._counts
         for lag in range(MAX_LAG, 1, -1):
