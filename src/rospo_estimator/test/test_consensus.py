@@ -78,10 +78,36 @@ def test_centroid_sum_stays_zero_and_converges_to_the_truth():
         sent = {(a, j): (p[a][0] - p[j][0] + rng.gauss(0, 0.01), p[a][1] - p[j][1] + rng.gauss(0, 0.01))
                 for a in GRAPH.agents for j in GRAPH.neighbors(a)}
         for a, node in nodes.items():
-            terms = [(weight(a, j), values[j], agreed_edge(sent[(a, j)], sent[(j, a)], 0.0, 0.0))
-                     for j in GRAPH.neighbors(a)]
+            terms = [(weight(a, j), (values[j][0] - values[a][0], values[j][1] - values[a][1]),
+                      agreed_edge(sent[(a, j)], sent[(j, a)], 0.0, 0.0)) for j in GRAPH.neighbors(a)]
             node.step(terms, 0.0)
         # The noisy edge estimates differ at the two ends, yet the agreed values keep the sum.
         assert abs(sum(n.value[0] for n in nodes.values())) < 1e-9
+    for a, node in nodes.items():
+        assert math.dist(node.value, (p[a][0] - g[0], p[a][1] - g[1])) < 0.02
+
+
+@pytest.mark.parametrize("delay", [1, 10])
+def test_centroid_sum_stays_zero_when_the_pairs_are_old(delay):
+    """Both ends take z_j - z_i from the same old pair of states (sample k - delay), and scale
+    the step for the delay: the sum stays zero and the states converge. With the current z_i
+    against a z_j that old instead, the corrections of the two ends no longer cancel (the sum
+    moved by centimetres within seconds at 10 samples)."""
+    rng = random.Random(2)
+    p = {a: (rng.uniform(-1, 1), rng.uniform(-1, 1)) for a in GRAPH.agents}
+    g = tuple(sum(v[i] for v in p.values()) / 5 for i in (0, 1))
+    nodes = {a: CentroidConsensus(0.01, rotate_with_rate=False) for a in GRAPH.agents}
+    history = [{a: n.value for a, n in nodes.items()}]
+    scale = 1.0 if delay <= 1 else 0.6 * math.pi / (2 * delay - 1)
+    for k in range(3000):
+        old = history[max(0, len(history) - delay)]
+        sent = {(a, j): (p[a][0] - p[j][0] + rng.gauss(0, 0.01), p[a][1] - p[j][1] + rng.gauss(0, 0.01))
+                for a in GRAPH.agents for j in GRAPH.neighbors(a)}
+        for a, node in nodes.items():
+            node.step([(scale * weight(a, j), (old[j][0] - old[a][0], old[j][1] - old[a][1]),
+                        agreed_edge(sent[(a, j)], sent[(j, a)], 0.0, 0.0)) for j in GRAPH.neighbors(a)], 0.0)
+        history.append({a: n.value for a, n in nodes.items()})
+        assert abs(sum(n.value[0] for n in nodes.values())) < 1e-9
+        assert abs(sum(n.value[1] for n in nodes.values())) < 1e-9
     for a, node in nodes.items():
         assert math.dist(node.value, (p[a][0] - g[0], p[a][1] - g[1])) < 0.02

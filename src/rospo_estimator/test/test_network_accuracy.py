@@ -143,6 +143,70 @@ def test_faults_beyond_what_the_team_can_bridge_publish_nothing_wrong(max_delay,
     assert all(e.rejected_messages == 0 for e in results[-1].values() if e is not None)
 
 
+def _published_errors(results, traj):
+    """Per agent, the largest error of any m, J and z_C it published (NaN where none)."""
+    sc = traj.scenario
+    worst = {}
+    for k, row in enumerate(results):
+        for a, e in row.items():
+            if e is None:
+                continue
+            w = worst.setdefault(a, [0.0, 0.0, 0.0, 0])
+            if not np.isnan(e.mass):
+                w[0] = max(w[0], abs(e.mass / sc.mass - 1))
+            if not np.isnan(e.inertia):
+                w[1] = max(w[1], abs(e.inertia / sc.inertia - 1))
+            if not np.isnan(e.z_c[0]):
+                w[2] = max(w[2], float(np.hypot(*np.subtract(e.z_c, traj.z_c[k]))))
+                w[3] += 1
+    return worst
+
+
+def test_long_and_jittered_delays_keep_the_centroid_and_the_fits():
+    """Messages 0-8 samples late (up to 90 ms at 100 Hz), 10 % lost. Stage 5 takes each pair of
+    states once, both ends alike, and the rate is carried forward over the lag: z_i within
+    1 cm, J within 1 %, z_C within three quarters of |z_C| (zero fails), every published value
+    within the lab targets. Before, z_i was 2.5 cm off, J 4.2 %, and a J 5.0 % off was
+    published."""
+    from rospo_estimator.core.network import LiveNetwork
+    traj = simulated("rospo_noisy")
+    graph = Graph.build(range(1, 5), traj.scenario.edges)
+    net = LiveNetwork(graph, EstimatorParams(num_agents=4), seed=7, max_delay=8, loss=0.1)
+    results = net.run(agent_samples(traj))
+    ref = truth_reference(traj)
+    for a in graph.agents:
+        m = agent_metrics(estimate_arrays([r[a] for r in results]), ref, a)
+        assert m["z_i"]["rms_error_last_third"] < 0.01, (a, m["z_i"])
+        assert m["inertia"]["rms_error_last_third"] < 0.01, (a, m["inertia"])
+        assert m["mass"]["rms_error_last_third"] < 0.01, (a, m["mass"])
+        assert m["z_c"]["rms_error_last_third"] < 0.75 * com_offset("rospo_noisy"), (a, m["z_c"])
+    for a, (mass, inertia, com, shown) in _published_errors(results, traj).items():
+        assert mass < 0.05 and inertia < 0.05 and com < 0.02, (a, mass, inertia, com)
+        assert shown > 0.3 * len(results), (a, shown)
+
+
+def test_a_delay_of_100_ms_keeps_the_kinematics_and_holds_the_fits():
+    """Messages 9-11 samples late (100 ms at 100 Hz). z_i and the rate hold (before, z_i was
+    3 cm off and never settled: each edge vector was turned by one sample where it was ten
+    old, and the network mean of the centroid states, tracked by a consensus slowed for the
+    lag, was 2 cm off). The force and torque totals, tracked by that slowed consensus, are too
+    loose for the fits (z_C came out 1.5-2.3 cm off): beyond 100 ms of lag the team's fits
+    hold, and nothing is published rather than that."""
+    from rospo_estimator.core.network import LiveNetwork
+    traj = simulated("rospo_noisy")
+    graph = Graph.build(range(1, 5), traj.scenario.edges)
+    net = LiveNetwork(graph, EstimatorParams(num_agents=4), seed=7, max_delay=11, min_delay=9)
+    results = net.run(agent_samples(traj))
+    ref = truth_reference(traj)
+    for a in graph.agents:
+        m = agent_metrics(estimate_arrays([r[a] for r in results]), ref, a)
+        assert m["z_i"]["rms_error_last_third"] < 0.01, (a, m["z_i"])
+        assert m["omega"]["rms_error_last_third"] < 0.05, (a, m["omega"])
+        assert m["z_i"]["valid_fraction_last_third"] > 0.95, (a, m["z_i"])
+    for a, (mass, inertia, com, shown) in _published_errors(results, traj).items():
+        assert mass == inertia == com == shown == 0, (a, mass, inertia, com, shown)
+
+
 def test_a_robot_that_restarts_rejoins_without_restarting_the_team():
     """Robot 2 is killed and started again at 45 s, losing all it had: its running sums start
     from zero and its edges and centroid settle anew. The others hold their estimates while it

@@ -21,3 +21,4 @@ uint32 com_age                # samples since the robot that fitted it did so
 uint32 com_source             # the robot that fitted it (0: none)
 int64 com_session             # the stamp that robot started at, ns (a restart makes a new source)
 uint32[] edge_lag             # per edge of edge_ids: how many samples old this robot's pairings on it are (1 in lockstep)
+float64 team_angle              # the team's frame angle after sample k, rad: own integral of the rate, held to the neighbours' by consensus (NaN: none)

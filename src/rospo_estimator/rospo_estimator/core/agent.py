@@ -24,6 +24,7 @@ from rospo_estimator.core.messages import (CONVERGED_INERTIA, CONVERGED_MASS, CO
                        STAGE_TORQUE, Estimate, ExchangeMessage, Measurement)
 from rospo_estimator.core.params import EstimatorParams
 from rospo_estimator.core.planar import rotate, velocity_at
+from rospo_estimator.core.rate_prediction import RatePrediction
 from rospo_estimator.core.rotation_fit import RotationFit
 from rospo_estimator.core.steady import Steady
 
@@ -53,6 +54,7 @@ _MAX_WEIGHT = 1e6
 # next, while the offset itself only drifts.
 _MEAN_TIME = 0.5
 _LAG_WINDOW = 2.0      # s of a neighbour's arrivals whose lag the consensus gain is set for
+_MAX_LAG = 0.1         # s: a pairing lag beyond this holds the team's fits
 _LOSS_TIME = 2.0       # s over which the fraction of input samples lost is averaged ...
 _MAX_LOSS = 0.15       # ... and above which this robot holds the team's fits
 
@@ -92,11 +94,14 @@ class AgentEstimator:
         self._published_steady = [Steady(int(p.publish_hold * 1e9)) for _ in range(3)]
         self._own = _OwnFits()
         self.omega = NAN
+        self._rates = RatePrediction(_HISTORY)    # the team rate carried to the state's time
         self._raw = [0.0] * len(_AGREED)     # own outputs fed to the agreement average
-        self._centroid_mean = (0.0, 0.0)      # network mean of the centroid states, low-passed
+        self._centroid_mean = (0.0, 0.0)      # network mean of the centroid states, low-passed, world frame
+        self._team_mean = (0.0, 0.0)          # ... the same in the team frame (turned by -team_angle)
+        self.team_angle = 0.0                 # this robot's team angle (see _step_team_angle)
+        self._team_joined = False             # whether it has taken a neighbour's team angle
         self._mean_jitter2 = 0.0
         self.z_i_std = 0.0                    # of z_i from the offset taken out, m
-        self._turn_rate = 0.0                 # the rate this sample's states turn by (0 while unknown)
         self.sample = 0                      # input samples handled (accepted or rejected)
         self.rejected_samples = 0
         self.rejected_messages = 0
@@ -113,6 +118,7 @@ class AgentEstimator:
         self._sent_history: deque[ExchangeMessage] = deque(maxlen=_HISTORY)
         self._edge_queue: dict[int, list[tuple[int, tuple[float, float]]]] = {}
         self._edge_stamp: dict[int, int] = {}
+        self._centroid_paired: dict[int, int] = {}    # per neighbour: the newest pair stage 5 used
         self._sent: ExchangeMessage | None = None
         self._weights: dict[int, float] = {}    # W_ij by the neighbour's degree
         self._lags = {j: ArrivalLag(p.samples(_LAG_WINDOW)) for j in neighbors}   # per neighbour
@@ -186,6 +192,28 @@ class AgentEstimator:
                 return theirs, own
         return None
 
+    def _new_pairs(self, j: int) -> list[tuple[ExchangeMessage, ExchangeMessage]]:
+        """(j's message, ours) of every sample stamp both of us have sent a message for and that
+        stage 5 has not used yet, oldest first. Each pair is used once: its correction is
+        integrated, and a pair used twice at one end and once at the other moves sum_i z_i."""
+        done = self._centroid_paired.get(j, 0)
+        received = self._received[j]
+        if not received or received[-1].stamp_ns <= done:
+            return []
+        own_by_stamp: dict[int, ExchangeMessage] | None = None
+        found: list[tuple[ExchangeMessage, ExchangeMessage]] = []
+        for theirs in received:
+            if theirs.stamp_ns <= done:
+                continue
+            if own_by_stamp is None:
+                own_by_stamp = {m.stamp_ns: m for m in self._sent_history if m.stamp_ns > done}
+            own = own_by_stamp.get(theirs.stamp_ns)
+            if own is not None:
+                found.append((theirs, own))
+        if found:
+            self._centroid_paired[j] = found[-1][0].stamp_ns
+        return found
+
     def _own_velocity(self, stamp_ns: int) -> tuple[float, float] | None:
         for stamp, velocity in reversed(self._history):
             if stamp == stamp_ns:
@@ -225,14 +253,19 @@ class AgentEstimator:
         self._last_stamp = stamp
         self._history.append((stamp, measurement.velocity))
 
-        rates = self._step_edges(stamp)
-        self.omega = sum(rates, 0.0) / len(rates) if rates else NAN
+        rates, rate_stamp = self._step_edges(stamp)
+        if rates:
+            self._rates.add(rate_stamp, sum(rates, 0.0) / len(rates))
+            self.omega = self._rates.at(previous, self.ts_ns)
+        else:
+            self.omega = NAN
         omega = 0.0 if math.isnan(self.omega) else self.omega
         live = self._live(stamp)           # the neighbours still heard from, once per sample
         pairs = [pair for j, _ in live if (pair := self._paired(j)) is not None]
-        self._turn_rate = omega
+        centroid_pairs = [pair for j, _ in live for pair in self._new_pairs(j)]
         self._track_lags()
-        state, z_i = self._step_centroid(pairs, omega, previous)
+        self._step_team_angle(centroid_pairs, omega)
+        state, z_i = self._step_centroid(centroid_pairs, omega, previous)
         mean = self._step_consensus(measurement, z_i, state, pairs)
         n = self.params.num_agents
         total_force = (n * mean[0], n * mean[1])          # f~ = n f_mean (n known, as the thesis)
@@ -307,9 +340,10 @@ class AgentEstimator:
         self._sent_history.append(message)
         return message, estimate
 
-    def _step_edges(self, stamp: int) -> list[float]:
+    def _step_edges(self, stamp: int) -> tuple[list[float], int]:
         """Stages 1-4 and 6 on each edge, pairing velocities of the same stamp, in stamp order;
-        returns the rates of the edges that have a length and a neighbour still heard from.
+        returns the rates of the edges that have a length and a neighbour still heard from, and
+        the mean stamp they describe.
         Live, a neighbour may be ahead: its data newer than our own sample waits in the queue."""
         for j, queued in self._edge_queue.items():
             edge = self.edges[j]
@@ -333,8 +367,14 @@ class AgentEstimator:
                 edge.step((own[0] - velocity[0], own[1] - velocity[1]), max(1, steps))
                 self._edge_stamp[j] = data_stamp
             queued[:] = waiting
-        return [e.omega for j, e in self.edges.items()
-                if not math.isnan(e.length) and stamp - self._edge_stamp.get(j, 0) <= self.timeout_ns]
+        rates = []
+        stamps = 0
+        for j, e in self.edges.items():
+            edge_stamp = self._edge_stamp.get(j, 0)
+            if not math.isnan(e.length) and stamp - edge_stamp <= self.timeout_ns:
+                rates.append(e.omega)
+                stamps += edge_stamp
+        return rates, stamps // len(rates) if rates else 0
 
     def _weight(self, degree: int) -> float:
         """W_ij for a neighbour of this degree (cached: it is needed twice per neighbour per sample)."""
@@ -349,27 +389,49 @@ class AgentEstimator:
         Live, the pair can be older (late messages, lost samples): its centroid and edge are
         turned by the rate to `previous`, the time our state describes. Returns the state and z_i."""
         terms = []
-        ts = self.params.sample_time
         for theirs, own_msg in pairs:
             their_edge = theirs.edge(self.agent_id)
             own_edge = own_msg.edge(theirs.agent_id)
             if their_edge is None or own_edge is None:
                 continue
-            weight = self._weight(theirs.degree)
-            centroid = theirs.centroid
+            weight = self._weight(theirs.degree) * self._lag_factor(theirs)
+            (jx, jy), (ix, iy) = theirs.centroid, own_msg.centroid
+            difference = (jx - ix, jy - iy)
             lag = (previous - theirs.stamp_ns) * 1e-9
             if lag > 0.0:
-                centroid = rotate(centroid, omega * lag)
-            terms.append((weight, centroid,
-                          agreed_edge(own_edge, their_edge, self.edges[theirs.agent_id].omega,
-                                      ts + lag if lag > 0.0 else ts)))
+                difference = rotate(difference, omega * lag)
+            terms.append((weight, difference,
+                          agreed_edge(own_edge, their_edge, self.edges[theirs.agent_id].omega, lag)))
         state = self.centroid.step(terms, omega, self._gap)
         # The update keeps sum_i z_i = 0 only while both ends of an edge use opposite vectors at
         # the same step; live, with messages late or reordered, they do not quite, and the error
         # piles up in the sum, which no robot sees. It is common to all robots and the iteration
         # is blind to a common offset, so subtracting the network mean of the states (tracked by
         # the running-sum consensus, which timing cannot upset, then low-passed) removes it.
-        return state, (state[0] - self._centroid_mean[0], state[1] - self._centroid_mean[1])
+        mean = self._centroid_mean = rotate(self._team_mean, self.team_angle)
+        return state, (state[0] - mean[0], state[1] - mean[1])
+
+    def _step_team_angle(self, pairs, omega: float) -> None:
+        """The team angle: a frame turning with the load that every robot shares, in which a
+        rigid load's vectors are all but constant. Each robot integrates its rate, and a
+        consensus on the pairs (both ends' angles of one sample, as stage 5's) holds the
+        integrals together; a robot that starts long after a neighbour takes that one's angle
+        at its first pair, so that a restart does not turn the team's frame. The network mean
+        of the centroid states is tracked in it (_step_consensus): a consensus of rotating
+        vectors lags them by centimetres when messages are late and its gain is scaled down,
+        one of all but constant ones does not."""
+        psi = self.team_angle + omega * self.params.sample_time * self._gap
+        for theirs, own_msg in pairs:
+            theirs_psi, own_psi = theirs.team_angle, own_msg.team_angle
+            if math.isnan(theirs_psi) or math.isnan(own_psi):
+                continue
+            if not self._team_joined:
+                self._team_joined = True
+                if theirs.sample > own_msg.sample + self._fit_delay:
+                    psi += theirs_psi - own_psi
+                    continue
+            psi += self._weight(theirs.degree) * self._lag_factor(theirs) * (theirs_psi - own_psi)
+        self.team_angle = psi
 
     def _track_lags(self) -> None:
         """How old each neighbour's messages are when they arrive, in samples (1: the last
@@ -382,18 +444,26 @@ class AgentEstimator:
             arrived.clear()
 
     def _edge_gain(self, theirs: ExchangeMessage) -> float:
-        """The consensus gain on the edge to `theirs`: for the larger of the two ends' lags L,
-        min(1, 0.6 pi / (2 L - 1)) (a delayed consensus step is stable below pi / (2 L - 1)
-        times the Laplacian's largest eigenvalue, under 1.5 for Metropolis weights), times
-        consensus_gain. Both ends compute the same: the sums stay exact."""
+        """The consensus gain on the edge to `theirs`: consensus_gain times the lag factor."""
+        return self.params.consensus_gain * self._lag_factor(theirs)
+
+    def _edge_lag(self, theirs: ExchangeMessage) -> int:
+        """The larger of the two ends' lags on the edge to `theirs`, in samples (1 in lockstep)."""
         lag = self._lags[theirs.agent_id].value
         if theirs.edge_lag:
             try:
                 lag = max(lag, theirs.edge_lag[theirs.edge_ids.index(self.agent_id)])
             except ValueError:
                 pass
-        gain = self.params.consensus_gain
-        return gain if lag <= 1 else gain * min(1.0, 0.6 * math.pi / (2 * lag - 1))
+        return lag
+
+    def _lag_factor(self, theirs: ExchangeMessage) -> float:
+        """For the edge's lag L, min(1, 0.6 pi / (2 L - 1)): a consensus step that acts on values
+        L samples old is stable only below pi / (2 L - 1) times the Laplacian's largest
+        eigenvalue (under 1.5 for Metropolis weights). Both ends compute the same, so the sums
+        (and sum_i z_i) stay exact. Stage 5 and the team angle are such steps too."""
+        lag = self._edge_lag(theirs)
+        return 1.0 if lag <= 1 else min(1.0, 0.6 * math.pi / (2 * lag - 1))
 
     def _step_consensus(self, measurement: Measurement, z_i, state, pairs) -> list[float]:
         """Stages 7-8 (f_i and z_i x f_i + tau_i), the agreement channels and the centroid mean."""
@@ -403,17 +473,19 @@ class AgentEstimator:
         flows = [(self._edge_gain(theirs) * weight(theirs.degree), theirs.flow, own_msg.flow)
                  for theirs, own_msg in pairs]
         z_norm2 = z_i[0] * z_i[0] + z_i[1] * z_i[1]
-        mean = self.consensus.step([fx, fy, torque_term, *self._raw, *state, z_norm2], flows, self._gap)
+        team_state = rotate(state, -self.team_angle)
+        mean = self.consensus.step([fx, fy, torque_term, *self._raw, *team_state, z_norm2], flows, self._gap)
         self._filter_centroid_mean(mean[_CENTROID_AT], mean[_CENTROID_AT + 1])
         return mean
 
     def _filter_centroid_mean(self, mx: float, my: float) -> None:
-        """The common offset, low-passed (see _MEAN_TIME), and the spread of what the filter
-        was fed around it: the filter's own error is about that spread times sqrt(a / 2)."""
+        """The common offset in the team frame, low-passed (see _MEAN_TIME), and the spread of
+        what the filter was fed around it: the filter's own error is about that spread times
+        sqrt(a / 2)."""
         a = min(1.0, self.params.sample_time * self._gap / _MEAN_TIME)
-        lx, ly = rotate(self._centroid_mean, self._turn_rate * self.params.sample_time * self._gap)
+        lx, ly = self._team_mean
         dx, dy = mx - lx, my - ly
-        self._centroid_mean = (lx + a * dx, ly + a * dy)
+        self._team_mean = (lx + a * dx, ly + a * dy)
         self._mean_jitter2 += a * (dx * dx + dy * dy - self._mean_jitter2)
         self.z_i_std = math.sqrt(0.5 * a * self._mean_jitter2)
 
@@ -452,7 +524,11 @@ class AgentEstimator:
             # rows; they hold their values (a load's constants) until it speaks again.
             # So is a robot that loses more than _MAX_LOSS of its inputs: the fits bridge the gaps,
             # but so many leave the consensus and the frame too far behind (J 6 % off at 20 %).
-            degraded = len(live) < len(self.neighbors) or self._loss_rate > _MAX_LOSS
+            # And so is one whose messages come (or whose neighbours' come) more than _MAX_LAG
+            # late: the consensus, its gain scaled down for the lag, then tracks the turning
+            # force and torque too loosely for the fits (z_C 15-23 mm off at 100-110 ms).
+            degraded = (len(live) < len(self.neighbors) or self._loss_rate > _MAX_LOSS
+                        or any(self._edge_lag(m) * p.sample_time > _MAX_LAG for _, m in live))
             self._own_age = 0 if degraded else self._own_age + 1
             # Each neighbour still heard from, by its newest message: a late one only makes the
             # count smaller.
@@ -686,10 +762,20 @@ class AgentEstimator:
         return NAN2 if self._com_held is None else self._com_held[0]
 
     def _message(self, k: int, stamp: int, velocity) -> ExchangeMessage:
+        # Each edge vector is sent as of this message's stamp: the edge describes its newest
+        # paired sample, which is one sample back in lockstep but D back when messages come D
+        # late, so it is turned forward by its rate over the difference. Without that, the
+        # receiver turned it by one sample only: at D = 10 (100 Hz) every edge was 9 samples
+        # of rotation off and z_i 3 cm off, and stage 5 never settled.
         edge_z: list[float] = []
         for j in self.neighbors:
-            position = self.edges[j].position
-            edge_z.extend(position if position is not None else NAN2)
+            edge = self.edges[j]
+            position = edge.position
+            if position is None:
+                edge_z.extend(NAN2)
+                continue
+            behind = stamp - self._edge_stamp.get(j, stamp)
+            edge_z.extend(rotate(position, edge.omega * behind * 1e-9) if behind > 0 else position)
         return ExchangeMessage(
             agent_id=self.agent_id, sample=k, stamp_ns=stamp, degree=len(self.neighbors),
             velocity=tuple(velocity), centroid=self.centroid.value, omega=self.omega,
@@ -698,7 +784,8 @@ class AgentEstimator:
             departed_ids=tuple(self.departed) if self.departed else (),
             departed_z=tuple(v for z in self.departed.values() for v in z) if self.departed else (),
             com=self._com[0], com_std=self._com[1], com_age=self._com[2], com_source=self._com[3][0],
-            com_session=self._com[3][1], edge_lag=tuple(self._lags[j].value for j in self.neighbors))
+            com_session=self._com[3][1], edge_lag=tuple(self._lags[j].value for j in self.neighbors),
+            team_angle=self.team_angle)
 
 
 def _precision(relative_std: float, p: EstimatorParams) -> float:

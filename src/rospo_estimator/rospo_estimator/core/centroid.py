@@ -23,13 +23,17 @@ class CentroidConsensus:
         self.value: Vec = (0.0, 0.0)
 
     def step(self, terms: list[tuple[float, Vec, Vec]], omega: float, samples: int = 1) -> Vec:
-        """terms: (W_ij, z_j from j's last message, agreed z_ij) for each neighbour heard;
-        `samples` sample times since the last step (more where input samples were lost)."""
-        zx, zy = self.value
-        ax, ay = zx, zy
-        for weight, (jx, jy), (ex, ey) in terms:
-            ax += weight * (jx + ex - zx)
-            ay += weight * (jy + ey - zy)
+        """terms: (W_ij, z_j - z_i, agreed z_ij) for each neighbour heard, the difference from
+        a pair of messages of the same sample, turned to the time this state describes;
+        `samples` sample times since the last step (more where input samples were lost).
+
+        Both ends take z_j - z_i from the same pair, so their corrections cancel in the sum
+        even when the pair is old: with the current z_i and a z_j D samples old instead, the
+        sum drifts (by 2 cm within seconds at D = 10), and every robot's z_i with it."""
+        ax, ay = self.value
+        for weight, (dx, dy), (ex, ey) in terms:
+            ax += weight * (dx + ex)
+            ay += weight * (dy + ey)
         if self.rotate_with_rate:
             ax, ay = rotate((ax, ay), omega * self.ts * samples)
         self.value = (ax, ay)

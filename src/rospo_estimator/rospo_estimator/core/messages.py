@@ -68,6 +68,9 @@ class ExchangeMessage:
     # Per edge of edge_ids, the age in samples of this robot's pairings on it (1 in lockstep):
     # both ends take the larger one, so that they scale their consensus corrections alike.
     edge_lag: tuple[int, ...] = ()
+    # The team angle after this sample, rad: this robot's integral of the rate, held to its
+    # neighbours' by consensus (agent.py, _step_team_angle). NaN: none yet.
+    team_angle: float = NAN
 
     def edge(self, neighbor: int) -> tuple[float, float] | None:
         try:
@@ -89,7 +92,7 @@ class ExchangeMessage:
             return "edge_z does not match edge_ids"
         if self.edge_lag and (len(self.edge_lag) != len(self.edge_ids) or min(self.edge_lag) < 1):
             return "edge_lag does not match edge_ids"
-        if any(map(math.isinf, self.edge_z)) or math.isinf(self.omega):   # NaN means "not yet"
+        if any(map(math.isinf, self.edge_z)) or math.isinf(self.omega) or math.isinf(self.team_angle):   # NaN: "not yet"
             return "infinite value"
         if self.degree < 1:
             return "degree below 1"
@@ -106,7 +109,7 @@ class ExchangeMessage:
         return ExchangeMessage(self.agent_id, sample, self.stamp_ns, self.degree, self.velocity,
                                self.centroid, self.omega, self.edge_ids, self.edge_z, self.flow, self.team_age,
                                self.converged_age, self.departed_ids, self.departed_z, self.com, self.com_std,
-                               self.com_age, self.com_source, self.com_session, self.edge_lag)
+                               self.com_age, self.com_source, self.com_session, self.edge_lag, self.team_angle)
 
 
 # Bits of Estimate.stages_ready: bit s-1 for stage s.

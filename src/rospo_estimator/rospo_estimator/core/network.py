@@ -60,17 +60,20 @@ class NetworkRunner:
 
 class LiveNetwork:
     """The live mode's semantics in one process, reproducibly: each message reaches each
-    neighbour after a random delay of 0..max_delay samples or not at all, robots step in a
+    neighbour after a random delay of min_delay..max_delay samples or not at all, robots step in a
     random order, and each gets every message that arrived since its last step. Like a DDS
     reader, a link never delivers an older message after a newer one. With input_loss, each
     robot's input sample is lost with that probability (a bridge that fell behind, a dropped
     mocap frame): that robot does not step at that sample."""
 
     def __init__(self, graph: Graph, params: EstimatorParams, seed: int = 0, max_delay: int = 2,
-                 loss: float = 0.0, input_loss: float = 0.0):
+                 loss: float = 0.0, input_loss: float = 0.0, min_delay: int = 0):
         import random
+        if not 0 <= min_delay <= max_delay:
+            raise ValueError(f"delays must satisfy 0 <= min_delay <= max_delay, got {min_delay}, {max_delay}")
         self.rng = random.Random(seed)
         self.graph, self.max_delay, self.loss, self.input_loss = graph, max_delay, loss, input_loss
+        self.min_delay = min_delay
         self.params = params
         self.agents = {a: AgentEstimator(a, graph.neighbors(a), params) for a in graph.agents}
         self._in_flight: list[tuple[int, int, int, ExchangeMessage]] = []   # (due, seq, to, message)
@@ -95,7 +98,7 @@ class LiveNetwork:
             for j in self.agents[a].neighbors:
                 if self.rng.random() >= self.loss:
                     self._seq += 1
-                    due = max(self._k + self.rng.randint(0, self.max_delay), self._link_due.get((a, j), 0))
+                    due = max(self._k + self.rng.randint(self.min_delay, self.max_delay), self._link_due.get((a, j), 0))
                     self._link_due[(a, j)] = due
                     self._in_flight.append((due, self._seq, j, message))
         self._k += 1
