@@ -155,7 +155,10 @@ def closed_loop_run(sc: Scenario, duration: float | None = None, control: Contro
                 continue
             agent = agents[a]
             inbox = {j: outbox[j] for j in agent.neighbors if j in outbox}
-            message, est = agent.step(meas[a], inbox)
+            # The dead robot's turret idles, and its sensors still report it: whoever stands
+            # for it feeds its (zero) force.
+            kept = {j: meas[j] for j in agent.keeping} if agent.keeping else None
+            message, est = agent.step(meas[a], inbox, kept)
             new_outbox[a] = message
             follower = followers[a].update(sample.stamp_ns, ref.velocity, ref.omega)
             forces.append(controllers[a].command(est, meas[a].velocity, follower, agent.neighbor_states()))

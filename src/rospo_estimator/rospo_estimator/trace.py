@@ -4,7 +4,7 @@ handed. The cores are deterministic, so stepping them again in any order that re
 hand-overs gives back every estimate of the live run, which can then be examined in process.
 """
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from rospo_estimator.core.agent import AgentEstimator
@@ -17,19 +17,32 @@ from rospo_estimator.core.params import EstimatorParams
 class TracedStep:
     sample: Measurement
     handed: dict[int, tuple[int, ...]]     # per neighbour, the samples of its messages, in order
+    kept: dict[int, Measurement] = field(default_factory=dict)   # gone neighbours' inputs handed
 
 
 class TraceError(ValueError):
     pass
 
 
-def trace_line(sample: Measurement, inbox: Mapping) -> str:
+def _fields(sample: Measurement) -> list[str]:
+    return [str(sample.stamp_ns), *(repr(v) for v in (*sample.velocity, *sample.force, sample.torque))]
+
+
+def trace_line(sample: Measurement, inbox: Mapping, kept: Mapping[int, Measurement] | None = None) -> str:
     """One step as the agent node writes it: the sample, then per neighbour the samples of the
-    messages it was handed (a message or a list of them)."""
+    messages it was handed (a message or a list of them), then the input samples of the gone
+    neighbours it stands for that it was handed (AgentEstimator.step's `kept`)."""
     handed = " ".join(f"{j}:" + ",".join(str(m.sample) for m in (got if isinstance(got, (list, tuple)) else [got]))
                       for j, got in inbox.items() if got)
-    return (f"{sample.stamp_ns} {sample.velocity[0]!r} {sample.velocity[1]!r} {sample.force[0]!r} "
-            f"{sample.force[1]!r} {sample.torque!r} | {handed}\n")
+    line = " ".join(_fields(sample)) + f" | {handed}"
+    if kept:
+        line += " # " + " ".join(f"{j}=" + ",".join(_fields(m)) for j, m in kept.items())
+    return line + "\n"
+
+
+def _measurement(fields) -> Measurement:
+    stamp, vx, vy, fx, fy, tz = fields
+    return Measurement(int(stamp), (float(vx), float(vy)), (float(fx), float(fy)), float(tz))
 
 
 def read_trace(path) -> list[TracedStep]:
@@ -42,13 +55,16 @@ def read_trace(path) -> list[TracedStep]:
     for number, line in enumerate(text.splitlines(), 1):
         try:
             head, _, tail = line.partition("|")
-            stamp, vx, vy, fx, fy, tz = head.split()
+            tail, _, kept_part = tail.partition("#")
             handed = {}
             for item in tail.split():
                 j, _, samples = item.partition(":")
                 handed[int(j)] = tuple(int(s) for s in samples.split(","))
-            steps.append(TracedStep(Measurement(int(stamp), (float(vx), float(vy)), (float(fx), float(fy)),
-                                                float(tz)), handed))
+            kept = {}
+            for item in kept_part.split():
+                j, _, fields = item.partition("=")
+                kept[int(j)] = _measurement(fields.split(","))
+            steps.append(TracedStep(_measurement(head.split()), handed, kept))
         except ValueError as exc:
             raise TraceError(f"{path}:{number}: not a step trace line ({exc})") from None
     return steps
@@ -82,7 +98,7 @@ def replay(traces: Mapping[int, list[TracedStep]], graph: Graph, params: Estimat
                        for j in step.handed):
                     break
                 inbox = {j: [sent[j][s] for s in samples] for j, samples in step.handed.items()}
-                message, estimate = agents[a].step(step.sample, inbox)
+                message, estimate = agents[a].step(step.sample, inbox, step.kept or None)
                 sent[a][message.sample] = message
                 out[a].append(estimate)
                 done[a] += 1

@@ -68,3 +68,20 @@ def test_no_rotation_gives_no_length():
     for _ in range(1000):
         edge.step((0.001, -0.002))    # below Th1: pure noise, held
     assert edge.position is None and math.isnan(edge.length)
+
+
+def test_the_rate_is_carried_forward_along_its_line_and_only_as_far_as_it_knows():
+    from rospo_estimator.core.rate_prediction import RatePrediction
+    ts = 10_000_000                                   # 100 Hz, ns
+    rates = RatePrediction(64)
+    for k in range(40):
+        rates.add(k * ts, 0.5 + 2.0 * k * 0.01)       # omega = 0.5 + 2 t
+    newest = 0.5 + 2.0 * 39 * 0.01
+    assert rates.at(39 * ts, ts) == newest            # not behind: the newest rate itself
+    assert rates.at(30 * ts, ts) == newest
+    assert abs(rates.at(49 * ts, ts) - (newest + 2.0 * 0.1)) < 1e-9     # 10 samples ahead, on the line
+    assert rates.at(39 * ts + 41 * ts, ts) == newest  # further ahead than it holds rates: no line
+    rates.add(20 * ts, 99.0)                          # an older stamp changes nothing
+    assert abs(rates.at(49 * ts, ts) - (newest + 0.2)) < 1e-9
+    rates.add(39 * ts, newest + 1.0)                  # the same stamp again replaces its rate
+    assert rates.at(39 * ts, ts) == newest + 1.0

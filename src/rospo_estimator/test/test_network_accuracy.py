@@ -286,6 +286,59 @@ def test_a_robot_that_dies_leaves_the_others_holding_their_values():
                 assert np.hypot(*(np.array(e.z_c) - ref.z_c[k])) < com_offset("rospo_noisy") / 3, (k, a)
 
 
+def test_the_survivors_z_i_stay_about_the_whole_teams_centroid_after_a_death():
+    """Robot 2 of a 6-robot ring dies at 45 s. Its state leaves the centroid consensus with its
+    edges; robot 1 (its neighbour of smallest id) stands in for it in the network mean, so the
+    survivors' z_i stay p_i - p_G of all six contact points: from 10 s after the death on,
+    within 5 mm RMS and 2 cm at worst (5-9 mm at worst before it, with this noise). Before,
+    every survivor's z_i moved 8 cm, to the survivors' own centroid."""
+    from rospo_estimator.sim.platform import PlatformSimulator
+    from rospo_estimator.sim.scenario import ring_scenario
+    traj = PlatformSimulator(ring_scenario(6, duration=80.0)).run()
+    sc = traj.scenario
+    graph = Graph.build(range(1, 7), sc.edges)
+    net = NetworkRunner(graph, EstimatorParams(num_agents=6, sample_time=1 / sc.rate_hz))
+    death = int(45 * sc.rate_hz)
+    errors = {a: [] for a in graph.agents if a != 2}
+    for k, sample in enumerate(agent_samples(traj)):
+        if k == death:
+            net.kill(2)
+        row = net.step(sample)
+        if k > death + 10 * sc.rate_hz:
+            for a in errors:
+                errors[a].append(float(np.hypot(*np.subtract(row[a].z_i, traj.z_i[k][a - 1]))))
+    for a, err in errors.items():
+        assert np.all(np.isfinite(err)) and max(err) < 0.02, (a, max(err))
+        assert np.sqrt(np.mean(np.square(err))) < 0.005, (a, np.sqrt(np.mean(np.square(err))))
+
+
+def test_a_robot_that_dies_early_is_stood_for_and_the_team_still_estimates():
+    """Robot 2 of a 6-robot ring dies at 15 s, before any fit has started; its platform runs
+    on, and its inputs still come. Robot 1, its neighbour of smallest id, feeds its force and
+    torque term into the consensus in its stead, and its state into the centroid's mean: the
+    totals still count it, so the fits go on. Every survivor publishes m, J and z_C within
+    1 %, 1 % and a quarter of |z_C|. Before, the fits held from the death on, and nothing
+    was ever published."""
+    from rospo_estimator.sim.platform import PlatformSimulator
+    from rospo_estimator.sim.scenario import ring_scenario
+    traj = PlatformSimulator(ring_scenario(6, duration=90.0)).run()
+    sc = traj.scenario
+    graph = Graph.build(range(1, 7), sc.edges)
+    net = NetworkRunner(graph, EstimatorParams(num_agents=6, sample_time=1 / sc.rate_hz))
+    last = {}
+    for k, sample in enumerate(agent_samples(traj)):
+        if k == int(15 * sc.rate_hz):
+            net.kill(2)
+        last = net.step(sample)
+    assert net.agents[1].keeping == (2,) and not net.agents[3].keeping
+    offset = float(np.hypot(*traj.z_c[-1]))
+    for a, e in last.items():
+        if a == 2:
+            continue
+        assert abs(e.mass / sc.mass - 1) < 0.01 and abs(e.inertia / sc.inertia - 1) < 0.01, (a, e.mass, e.inertia)
+        assert np.hypot(*np.subtract(e.z_c, traj.z_c[-1])) < offset / 4, (a, e.z_c, traj.z_c[-1])
+
+
 def test_a_robot_that_starts_late_joins_and_the_team_then_estimates():
     """Robot 3 of four starts 20 s after the others (a member of the graph brought up late).
     Until it runs, the others cannot know the totals and publish no m, J or z_C (NaN, not a

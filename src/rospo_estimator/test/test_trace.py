@@ -111,3 +111,17 @@ def test_robots_whose_messages_stall_now_and_then_still_fit_the_load():
         assert abs(last.inertia / traj.scenario.inertia - 1) < 0.01, (a, last.inertia)
         assert abs(last.mass / traj.scenario.mass - 1) < 0.01, (a, last.mass)
         assert math.dist(last.z_c, traj.z_c[len(samples) - 1]) < 0.2 * z_c_size, (a, last.z_c)
+
+
+def test_a_gone_neighbours_inputs_are_traced_and_read_back(tmp_path):
+    """A robot standing for a gone neighbour is handed its inputs (AgentEstimator.step's
+    `kept`): the trace line carries them, so that the replay hands them over too."""
+    from rospo_estimator.core.messages import Measurement
+    from rospo_estimator.trace import read_trace, trace_line
+    own = Measurement(20_000_000, (0.1, -0.2), (1.5, 2.5), 0.25)
+    gone = Measurement(20_000_000, (0.3, 0.4), (-1.0, 1e-17), -0.5)
+    path = tmp_path / "agent_1.trace"
+    path.write_text(trace_line(own, {}, {2: gone}) + trace_line(own, {}))
+    first, second = read_trace(path)
+    assert first.sample == own and first.kept == {2: gone} and first.handed == {}
+    assert second.kept == {}

@@ -17,7 +17,7 @@ from rospo_estimator.nodes import convert, wire
 EXCHANGE_FIELDS = ["agent_id", "sample", "degree", "velocity", "centroid", "omega", "edge_ids", "edge_z", "flow",
                    "team_age", "converged_age", "departed_ids", "departed_z", "com", "com_std", "com_age",
                    "com_source", "com_session", "edge_lag",
-                   "team_angle"]
+                   "team_angle", "kept_ids", "leader"]
 
 
 def _same(a, b) -> bool:
@@ -46,6 +46,8 @@ def _random_exchange(r: random.Random) -> Exchange:
     e.com_session = r.randrange(-2 ** 63, 2 ** 63)
     e.edge_lag = [r.randrange(40) for _ in range(r.randrange(5))]
     e.team_angle = r.gauss(0, 100)
+    e.kept_ids = [r.randrange(1, 13) for _ in range(r.randrange(3))]
+    e.leader = r.randrange(13)
     return e
 
 
@@ -71,7 +73,7 @@ def test_the_core_messages_survive_the_wire():
                         centroid=(0.3, math.nan), omega=0.5, edge_ids=(2, 4), edge_z=(1.0, 2.0, 3.0, math.nan),
                         flow=tuple(0.5 * i for i in range(12)), team_age=9, converged_age=1, departed_ids=(4,),
                         departed_z=(0.1, 0.2), com=(0.01, -0.02), com_std=0.003, com_age=5, com_source=2,
-                        com_session=-12345, edge_lag=(1, 3), team_angle=-1234.5)
+                        com_session=-12345, edge_lag=(1, 3), team_angle=-1234.5, kept_ids=(7,), leader=2)
     got = convert.exchange_from_raw(convert.exchange_bytes(m))
     assert all(_same(getattr(got, f), getattr(m, f)) for f in EXCHANGE_FIELDS + ["stamp_ns"])
     assert type(got.velocity) is tuple and type(got.edge_ids) is tuple

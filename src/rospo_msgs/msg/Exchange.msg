@@ -22,3 +22,5 @@ uint32 com_source             # the robot that fitted it (0: none)
 int64 com_session             # the stamp that robot started at, ns (a restart makes a new source)
 uint32[] edge_lag             # per edge of edge_ids: how many samples old this robot's pairings on it are (1 in lockstep)
 float64 team_angle              # the team's frame angle after sample k, rad: own integral of the rate, held to the neighbours' by consensus (NaN: none)
+uint32[] kept_ids               # robots found gone whose input samples a survivor feeds into the consensus in their stead, flooded
+uint32 leader                   # the smallest id no robot is known to have found gone, min-flooded (0: none)

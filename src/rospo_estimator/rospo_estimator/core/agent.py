@@ -37,9 +37,11 @@ _FRAME_GAIN = 0.1     # ... with this gain per sample
 # z_C is not among them: it turns with the load, and an average consensus of a rotating vector
 # lags it by several centimetres on slow graphs, while every robot's own z_C is already close.
 _AGREED = ("w_rotation", "inertia", "inertia_std", "w_mass", "mass", "mass_std")
-# Then the centroid state, whose network mean must be zero (see stage 5 below), and |z_i|^2,
-# whose sum over the team the control law needs (control.py).
-_CENTROID = ("z_x", "z_y")
+# Then the centroid state, whose network mean must be zero (see stage 5 below), the robots it
+# stands for (1, and one more per gone neighbour it keeps: _custody), 1 for the one robot that
+# leads (its mean is 1 / the robots in the consensus), and |z_i|^2, whose sum over the team
+# the control law needs (control.py).
+_CENTROID = ("z_x", "z_y", "members", "leader")
 _DYNAMICS = CONVERGED_MASS | CONVERGED_INERTIA | CONVERGED_Z_C
 _CHANNELS = 3 + len(_AGREED) + len(_CENTROID) + 1
 _CENTROID_AT = 3 + len(_AGREED)
@@ -127,6 +129,14 @@ class AgentEstimator:
         self._own_age = 0                   # samples since our own z_i settled
         self.team_age = 0                   # samples since every robot's did (see _kinematics_settled)
         self.departed: dict[int, tuple[float, float]] = {}   # gone robots' z, world frame, this sample
+        self._members = 1.0                 # robots per consensus member, on average (see _custody)
+        self._departed_body: dict[int, tuple[float, float]] = {}   # departed's z in our body frame
+        self._keeping: dict[int, tuple[float, float]] = {}   # gone neighbours stood for, their z
+        self._kept_inputs: Mapping[int, Measurement] | None = None
+        self._kept_fed: set[int] = set()    # ... whose inputs were fed this sample
+        self._kept_known: set[int] = set()  # gone robots whose inputs some robot feeds (flooded)
+        self._leader = self.agent_id        # the smallest id not known gone, min-flooded
+        self._leader_share = 1.0            # the consensus mean of "leads": 1 / robots in the consensus
         self._converged_age = 0             # samples our m, J and z_C have been converged
         self.converged_age = 0              # ... and every robot's, min-flooded like team_age
         self._centroid_since: int | None = None
@@ -223,12 +233,21 @@ class AgentEstimator:
         return None
 
     # -- the step -------------------------------------------------------------------------------
-    def step(self, measurement: Measurement, inbox) -> tuple[ExchangeMessage, Estimate | None]:
+    @property
+    def keeping(self) -> tuple[int, ...]:
+        """The gone neighbours this robot stands for (see _custody): their input samples, if
+        they still come (the platform runs on), are wanted in step's `kept`."""
+        return tuple(self._keeping)
+
+    def step(self, measurement: Measurement, inbox,
+             kept: Mapping[int, Measurement] | None = None) -> tuple[ExchangeMessage, Estimate | None]:
         """Handle one input sample. inbox: per neighbour, its newest message or every message
-        received since the last step (oldest first). A rejected sample changes no estimate."""
+        received since the last step (oldest first); kept: the newest input sample of each
+        gone neighbour in `keeping`, where there is one. A rejected sample changes no estimate."""
         k = self.sample
         self.sample += 1
         self._accept_messages(inbox)
+        self._kept_inputs = kept
         if measurement.problem() is not None or (self._last_stamp is not None
                                                  and measurement.stamp_ns <= self._last_stamp):
             self.rejected_samples += 1
@@ -265,11 +284,14 @@ class AgentEstimator:
         centroid_pairs = [pair for j, _ in live for pair in self._new_pairs(j)]
         self._track_lags()
         self._step_team_angle(centroid_pairs, omega)
+        self._claim_leader(live)
         state, z_i = self._step_centroid(centroid_pairs, omega, previous)
         mean = self._step_consensus(measurement, z_i, state, pairs)
         n = self.params.num_agents
-        total_force = (n * mean[0], n * mean[1])          # f~ = n f_mean (n known, as the thesis)
-        total_torque = n * mean[2]
+        # f~ = n f_mean (n known, as the thesis), the mean over the team's members (_custody)
+        scale = n / self._members
+        total_force = (scale * mean[0], scale * mean[1])
+        total_torque = scale * mean[2]
         kinematics = self._kinematics_settled(stamp, omega, z_i, live)
         self._track_departed(stamp, omega, z_i)
         z_c = self._step_dynamics(stamp, omega, z_i, measurement.velocity, total_force, total_torque, live)
@@ -330,7 +352,7 @@ class AgentEstimator:
             mass_std=mass_std, inertia_std=inertia_std, z_c_std=z_c_std,
             converged=converged, identified=identified,
             friction=own.friction, rotational_friction=own.rotational_friction,
-            z_norm2_sum=n * mean[-1] if self._centroid_since is not None else NAN,
+            z_norm2_sum=n * mean[-1] / self._members if self._centroid_since is not None else NAN,
             team_converged_age=self.converged_age, departed=dict(self.departed) if self.departed else None,
             missed_samples=self.missed_samples, lost_messages=self.lost_messages,
             late_messages=self.late_messages, stale_neighbors=len(self.neighbors) - len(live),
@@ -473,10 +495,81 @@ class AgentEstimator:
         flows = [(self._edge_gain(theirs) * weight(theirs.degree), theirs.flow, own_msg.flow)
                  for theirs, own_msg in pairs]
         z_norm2 = z_i[0] * z_i[0] + z_i[1] * z_i[1]
-        team_state = rotate(state, -self.team_angle)
-        mean = self.consensus.step([fx, fy, torque_term, *self._raw, *team_state, z_norm2], flows, self._gap)
-        self._filter_centroid_mean(mean[_CENTROID_AT], mean[_CENTROID_AT + 1])
+        sx, sy = state
+        members = 1.0
+        self._keeping = kept = self._custody() if self.departed else {}
+        self._kept_fed.clear()
+        if kept:
+            offset = self._centroid_mean
+            inputs = self._kept_inputs or {}
+            for j, (zx, zy) in kept.items():
+                sx += zx + offset[0]
+                sy += zy + offset[1]
+                z_norm2 += zx * zx + zy * zy
+                members += 1.0
+                sample = inputs.get(j)
+                if (sample is not None and sample.problem() is None
+                        and abs(sample.stamp_ns - measurement.stamp_ns) <= self.timeout_ns):
+                    # Its force and torque term too, while its inputs still come: the totals
+                    # then count it, pushing or not, and the fits may go on.
+                    kx, ky = sample.force
+                    fx += kx
+                    fy += ky
+                    torque_term += zx * ky - zy * kx + sample.torque
+                    self._kept_fed.add(j)
+        team_state = rotate((sx, sy), -self.team_angle)
+        leads = 1.0 if self._leader == self.agent_id else 0.0
+        mean = self.consensus.step([fx, fy, torque_term, *self._raw, *team_state, members, leads, z_norm2], flows,
+                                   self._gap)
+        members = mean[_CENTROID_AT + 2]
+        self._members = members if members > 0.5 else 1.0
+        self._leader_share = mean[_CENTROID_AT + 3]
+        self._filter_centroid_mean(mean[_CENTROID_AT] / self._members, mean[_CENTROID_AT + 1] / self._members)
         return mean
+
+    def _claim_leader(self, live) -> None:
+        """The smallest id that no robot knows gone, min-flooded: the one robot that feeds 1 to
+        the "leader" channel, whose mean is then 1 / the robots in the consensus. Ids known
+        gone drop out of the flood; a robot that its neighbours list as gone (restarted) does
+        not claim it either. In a part of the graph cut off from the rest by a death, the cut
+        off leader's claim goes on circulating: nobody there feeds the channel."""
+        gone = self.departed
+        claim = self.agent_id
+        for _, m in live:
+            if self.agent_id in m.departed_ids:
+                claim = 0
+                break
+        for _, m in live:
+            if m.leader and m.leader not in gone and (claim == 0 or m.leader < claim):
+                claim = m.leader
+        self._leader = claim
+
+    def _team_incomplete(self) -> bool:
+        """Once a robot is known gone: whether the robots the consensus counts (members per
+        robot, over the share of the leader's 1) fall short of n, as where a death cut the
+        graph in two; the totals are then wrong, and the fits must hold."""
+        share = self._leader_share
+        if not share > 1e-6:
+            return True
+        return abs(self._members / share - self.params.num_agents) > 0.5
+
+    def _custody(self) -> dict[int, tuple[float, float]]:
+        """The z (world, this sample) of the gone neighbours this robot stands for in the
+        centroid's network mean. A gone robot's state leaves the consensus with its edges,
+        and the mean of the others' is then the team's less its z over n - 1: every robot's
+        z_i moved by |z_j| / (n - 1) (8 cm on a 6-robot ring) to the survivors' centroid,
+        and v_C with it. So one survivor feeds the gone robot's state as well, and one more
+        member: the one of its neighbours (in its last message) with the smallest id not known
+        gone. A neighbour heard again is its own member again."""
+        kept = {}
+        for j, z in self.departed.items():
+            msg = self._latest.get(j)
+            if msg is None or self._last_stamp is None or self._last_stamp - msg.stamp_ns <= self.timeout_ns:
+                continue
+            keeper = min((k for k in msg.edge_ids if k not in self.departed), default=None)
+            if keeper == self.agent_id:
+                kept[j] = z
+        return kept
 
     def _filter_centroid_mean(self, mx: float, my: float) -> None:
         """The common offset in the team frame, low-passed (see _MEAN_TIME), and the spread of
@@ -527,8 +620,19 @@ class AgentEstimator:
             # And so is one whose messages come (or whose neighbours' come) more than _MAX_LAG
             # late: the consensus, its gain scaled down for the lag, then tracks the turning
             # force and torque too loosely for the fits (z_C 15-23 mm off at 100-110 ms).
-            degraded = (len(live) < len(self.neighbors) or self._loss_rate > _MAX_LOSS
-                        or any(self._edge_lag(m) * p.sample_time > _MAX_LAG for _, m in live))
+            # A gone neighbour whose inputs a survivor feeds (_custody) is no longer missing.
+            for _, m in live:
+                if m.kept_ids:
+                    self._kept_known.update(m.kept_ids)
+            self._kept_known.update(self._kept_fed)
+            silent = len(self.neighbors) - len(live)
+            if silent:
+                heard = {j for j, _ in live}
+                silent = sum(1 for j in self.neighbors if j not in heard
+                             and not (j in self._kept_known and (j not in self._keeping or j in self._kept_fed)))
+            degraded = (silent > 0 or self._loss_rate > _MAX_LOSS
+                        or any(self._edge_lag(m) * p.sample_time > _MAX_LAG for _, m in live)
+                        or (bool(self.departed) and self._team_incomplete()))
             self._own_age = 0 if degraded else self._own_age + 1
             # Each neighbour still heard from, by its newest message: a late one only makes the
             # count smaller.
@@ -541,23 +645,37 @@ class AgentEstimator:
 
     def _track_departed(self, stamp: int, omega: float, z_i) -> None:
         """Robots gone: a neighbour silent beyond neighbor_timeout (its z is ours less our edge
-        to it, z_ij = p_i - p_j), and those our neighbours found, flooded; each z turns with the
-        load. One that speaks again is not taken back (the closed loop's team only shrinks)."""
+        to it, z_ij = p_i - p_j), and those our neighbours found, flooded. Each z is held in
+        our body frame, where it is constant (turned on by the rate instead, it drifted with
+        the rate's errors: J 1 % off a minute after a death whose robot was stood for).
+        One that speaks again is not taken back (the closed loop's team only shrinks)."""
         gone = self.departed
-        for j in gone:
-            gone[j] = rotate(gone[j], omega * self.params.sample_time * self._gap)
         if self._centroid_since is None:
+            for j in gone:
+                gone[j] = rotate(gone[j], omega * self.params.sample_time * self._gap)
             return
+        fx, fy = self._frame
+        body = self._departed_body
+        for j, (bx, by) in body.items():
+            gone[j] = (fx * bx - fy * by, fy * bx + fx * by)
+        found = []
         for j, msg in self._latest.items():      # one pass: this runs at every sample
             if stamp - msg.stamp_ns > self.timeout_ns:
                 position = self.edges[j].position
                 if j not in gone and position is not None:
-                    gone[j] = (z_i[0] - position[0], z_i[1] - position[1])
+                    # The edge describes its newest pair, neighbor_timeout ago or more.
+                    rate = self.omega if not math.isnan(self.omega) else self.edges[j].omega
+                    position = rotate(position, rate * (stamp - self._edge_stamp.get(j, stamp)) * 1e-9)
+                    found.append((j, (z_i[0] - position[0], z_i[1] - position[1])))
                 continue
             for k, d in enumerate(msg.departed_ids):
                 if d not in gone and d != self.agent_id:
-                    gone[d] = rotate((msg.departed_z[2 * k], msg.departed_z[2 * k + 1]),
-                                     omega * (stamp - msg.stamp_ns) * 1e-9)
+                    found.append((d, rotate((msg.departed_z[2 * k], msg.departed_z[2 * k + 1]),
+                                            omega * (stamp - msg.stamp_ns) * 1e-9)))
+        for j, (zx, zy) in found:
+            if j not in gone:
+                gone[j] = (zx, zy)
+                body[j] = (fx * zx + fy * zy, fx * zy - fy * zx)
 
     def _body_frame(self, stamp: int, omega: float) -> tuple[float, float]:
         """A unit vector turning with the load at the previous sample (the time the rate
@@ -785,7 +903,7 @@ class AgentEstimator:
             departed_z=tuple(v for z in self.departed.values() for v in z) if self.departed else (),
             com=self._com[0], com_std=self._com[1], com_age=self._com[2], com_source=self._com[3][0],
             com_session=self._com[3][1], edge_lag=tuple(self._lags[j].value for j in self.neighbors),
-            team_angle=self.team_angle)
+            team_angle=self.team_angle, leader=self._leader, kept_ids=tuple(sorted(self._kept_known)) if self._kept_known else ())
 
 
 def _precision(relative_std: float, p: EstimatorParams) -> float:

@@ -251,7 +251,6 @@ class AgentController:
         self._z_c_t: float | None = None
         self._last = (0.0, 0.0)
         self.pushing = num_agents        # robots still pushing, as far as this one knows
-        self._base: tuple | None = None  # z_i, z_C, sum |z|^2 when the first robot went, and when
 
     def command(self, estimate: Estimate | None, velocity: tuple[float, float], ref: Reference,
                 neighbors: dict | None = None) -> tuple[float, float]:
@@ -297,32 +296,23 @@ class AgentController:
         mass, inertia, friction, rotational_friction = self._held
         z_i, z_norm2 = e.z_i, e.z_norm2_sum
         if e.departed:
-            got = self._without(e, z_c, omega, t, velocity)
+            got = self._without(e, z_c, velocity, omega)
             if got is None:
                 return None
             z_i, z_c, z_norm2, v_c = got
         return LoadModel(mass, inertia, z_c, z_i, z_norm2, v_c, omega, friction, rotational_friction)
 
-    def _without(self, e: Estimate, z_c, omega: float, t: float, velocity):
+    def _without(self, e: Estimate, z_c, velocity, omega: float):
         """The law for the robots still pushing, once some are known gone (the estimator floods
         who and where): n' robots, z_i and z_C about their centroid, which is
         delta = -(sum of the gone robots' z) / n' from the old one, and sum |z_k|^2 over them.
-        The estimator's own z_i then re-centre on the survivors (its consensus mean loses the
-        gone robot) while its z_C does not, so z_i + z_C = p_i - p_C is taken as it was when
-        the first robot went, turned on with omega since, for v_C as well."""
-        base = self._base
-        if base is None:
-            base = (e.z_i, z_c, e.z_norm2_sum, t)
-        else:
-            zi, zc, s, t0 = base
-            turn = omega * (t - t0)
-            base = (rotate(zi, turn), rotate(zc, turn), s, t)
-        self._base = base
-        zi, zc, s, _ = base
+        The estimator's z_i, z_C and sum |z_k|^2 stay about the old centroid of all n (a
+        survivor stands in for each gone robot in the centroid's mean: agent.py, _custody)."""
         n_left = self.n - len(e.departed)
         self.pushing = n_left
         if n_left < 2:
             return None
+        zi, zc, s = e.z_i, z_c, e.z_norm2_sum
         sx = sum(z[0] for z in e.departed.values())
         sy = sum(z[1] for z in e.departed.values())
         dx, dy = -sx / n_left, -sy / n_left

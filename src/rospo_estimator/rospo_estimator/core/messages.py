@@ -71,6 +71,11 @@ class ExchangeMessage:
     # The team angle after this sample, rad: this robot's integral of the rate, held to its
     # neighbours' by consensus (agent.py, _step_team_angle). NaN: none yet.
     team_angle: float = NAN
+    # Robots found gone whose input samples a survivor feeds into the consensus in their
+    # stead (agent.py, _custody), flooded: the totals still count them, so the fits may go on.
+    kept_ids: tuple[int, ...] = ()
+    # The smallest id no robot is known to have found gone, min-flooded (0: none claimed).
+    leader: int = 0
 
     def edge(self, neighbor: int) -> tuple[float, float] | None:
         try:
@@ -109,7 +114,8 @@ class ExchangeMessage:
         return ExchangeMessage(self.agent_id, sample, self.stamp_ns, self.degree, self.velocity,
                                self.centroid, self.omega, self.edge_ids, self.edge_z, self.flow, self.team_age,
                                self.converged_age, self.departed_ids, self.departed_z, self.com, self.com_std,
-                               self.com_age, self.com_source, self.com_session, self.edge_lag, self.team_angle)
+                               self.com_age, self.com_source, self.com_session, self.edge_lag, self.team_angle,
+                               self.kept_ids, self.leader)
 
 
 # Bits of Estimate.stages_ready: bit s-1 for stage s.

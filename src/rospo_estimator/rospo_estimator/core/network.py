@@ -44,7 +44,9 @@ class NetworkRunner:
                 estimates[a] = None
                 continue
             inbox = {j: self._outbox[j] for j in agent.neighbors if j in self._outbox}
-            message, estimate = agent.step(measurements[a], inbox)
+            # A killed robot's platform runs on: its inputs still come, for whoever stands for it.
+            kept = {j: measurements[j] for j in agent.keeping if j in measurements} if agent.keeping else None
+            message, estimate = agent.step(measurements[a], inbox, kept)
             outbox[a] = message
             estimates[a] = estimate
         self._outbox = outbox

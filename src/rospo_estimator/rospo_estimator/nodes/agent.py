@@ -93,6 +93,10 @@ class AgentNode(Node):
         for j in self.core.neighbors:
             self.create_subscription(Exchange, f"/agent_{j}/exchange",
                                      lambda raw, j=j: self._on_exchange(j, raw), in_qos, raw=True)
+        # A gone neighbour this robot stands for (core: AgentEstimator.keeping): its inputs, if
+        # the bridge still sends them, are taken while it does.
+        self._kept_subs: dict[int, object] = {}
+        self._kept_inputs: dict[int, Measurement] = {}
         self.controller = None
         if self.declare_parameter("control", False).value:
             try:
@@ -215,8 +219,10 @@ class AgentNode(Node):
             sample = self._ready.popleft()
             self._check_rate(sample.stamp_ns)
             if self._trace is not None:
-                self._trace.write(trace_line(sample, inbox))
-            message, estimate = self.core.step(sample, inbox)
+                self._trace.write(trace_line(sample, inbox, self._kept_inputs))
+            message, estimate = self.core.step(sample, inbox, self._kept_inputs or None)
+            if self.core.keeping or self._kept_subs:
+                self._follow_kept()
             self._exchange_pub.publish(exchange_bytes(message))
             if estimate is not None:
                 self._estimate_pub.publish(estimate_bytes(estimate))
@@ -227,6 +233,21 @@ class AgentNode(Node):
                 force = self.controller.command(estimate, sample.velocity, self.reference.value,
                                                 self.core.neighbor_states())
                 self._command_pub.publish(wrench_bytes(sample.stamp_ns, *force))
+
+    def _follow_kept(self) -> None:
+        keeping = set(self.core.keeping)
+        for j in keeping - set(self._kept_subs):
+            self._kept_subs[j] = self.create_subscription(
+                AgentInput, f"/agent_{j}/input", lambda raw, j=j: self._on_kept_input(j, raw), self._in_qos, raw=True)
+            self.get_logger().warning(f"agent {self.agent_id}: agent {j} is gone; standing for it in the consensus"
+                                      f" (its inputs from /agent_{j}/input, while they come)")
+        for j in set(self._kept_subs) - keeping:
+            self.destroy_subscription(self._kept_subs.pop(j))
+            self._kept_inputs.pop(j, None)
+            self.get_logger().info(f"agent {self.agent_id}: agent {j} is heard again; no longer standing for it")
+
+    def _on_kept_input(self, j: int, raw: bytes) -> None:
+        self._kept_inputs[j] = input_from_raw(raw)
 
     def _watch_inputs(self) -> None:
         """Once a second: say so while input samples have stopped coming (they had come)."""
