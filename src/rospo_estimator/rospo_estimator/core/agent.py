@@ -124,6 +124,7 @@ class AgentEstimator:
         self._sent: ExchangeMessage | None = None
         self._weights: dict[int, float] = {}    # W_ij by the neighbour's degree
         self._lags = {j: ArrivalLag(p.samples(_LAG_WINDOW)) for j in neighbors}   # per neighbour
+        self._factors: dict[int, float] = {}         # per neighbour: its lag factor, this sample
         self._arrived_lag: dict[int, int] = {}       # per neighbour: the oldest message accepted this step
         self._kinematics_since: int | None = None
         self._own_age = 0                   # samples since our own z_i settled
@@ -210,17 +211,21 @@ class AgentEstimator:
         received = self._received[j]
         if not received or received[-1].stamp_ns <= done:
             return []
-        own_by_stamp: dict[int, ExchangeMessage] | None = None
         found: list[tuple[ExchangeMessage, ExchangeMessage]] = []
-        for theirs in received:
-            if theirs.stamp_ns <= done:
-                continue
-            if own_by_stamp is None:
-                own_by_stamp = {m.stamp_ns: m for m in self._sent_history if m.stamp_ns > done}
-            own = own_by_stamp.get(theirs.stamp_ns)
-            if own is not None:
+        own_iter = reversed(self._sent_history)      # both newest first, as in _paired
+        own = next(own_iter, None)
+        for theirs in reversed(received):
+            stamp = theirs.stamp_ns
+            if stamp <= done:
+                break
+            while own is not None and own.stamp_ns > stamp:
+                own = next(own_iter, None)
+            if own is None:
+                break
+            if own.stamp_ns == stamp:
                 found.append((theirs, own))
         if found:
+            found.reverse()
             self._centroid_paired[j] = found[-1][0].stamp_ns
         return found
 
@@ -283,6 +288,7 @@ class AgentEstimator:
         pairs = [pair for j, _ in live if (pair := self._paired(j)) is not None]
         centroid_pairs = [pair for j, _ in live for pair in self._new_pairs(j)]
         self._track_lags()
+        self._factors.clear()
         self._step_team_angle(centroid_pairs, omega)
         self._claim_leader(live)
         state, z_i = self._step_centroid(centroid_pairs, omega, previous)
@@ -484,8 +490,13 @@ class AgentEstimator:
         L samples old is stable only below pi / (2 L - 1) times the Laplacian's largest
         eigenvalue (under 1.5 for Metropolis weights). Both ends compute the same, so the sums
         (and sum_i z_i) stay exact. Stage 5 and the team angle are such steps too."""
+        cached = self._factors.get(theirs.agent_id)
+        if cached is not None:
+            return cached          # asked three times per neighbour per sample (stages 5, 7-8, the angle)
         lag = self._edge_lag(theirs)
-        return 1.0 if lag <= 1 else min(1.0, 0.6 * math.pi / (2 * lag - 1))
+        factor = 1.0 if lag <= 1 else min(1.0, 0.6 * math.pi / (2 * lag - 1))
+        self._factors[theirs.agent_id] = factor
+        return factor
 
     def _step_consensus(self, measurement: Measurement, z_i, state, pairs) -> list[float]:
         """Stages 7-8 (f_i and z_i x f_i + tau_i), the agreement channels and the centroid mean."""
