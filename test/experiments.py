@@ -12,9 +12,13 @@ ROOT = Path(__file__).resolve().parents[1]
 def experiment(scenario: str, duration: float) -> Path:
     from rospo_estimator.io.experiment import write_experiment
     from rospo_estimator.sim.platform import PlatformSimulator
-    from rospo_estimator.sim.scenario import SCENARIOS
+    from rospo_estimator.sim.scenario import SCENARIOS, ring_scenario
     out = Path(tempfile.mkdtemp(prefix=f"rospo-{scenario}-"))
-    write_experiment(PlatformSimulator(SCENARIOS[scenario].with_(duration=duration)).run(), out)
+    if scenario.startswith("ring_"):       # ring_<n>: n turrets around the ROSPO load, over a ring
+        chosen = ring_scenario(int(scenario[5:]), duration=duration)
+    else:
+        chosen = SCENARIOS[scenario].with_(duration=duration)
+    write_experiment(PlatformSimulator(chosen).run(), out)
     return out
 
 

@@ -119,8 +119,8 @@ class FaultRun:
     """A live play of rospo_ideal with a fault option: its estimates per agent, by the time
     since the first stamp, against the experiment's true rate."""
 
-    def __init__(self, tmp_path, seconds: float, *fault):
-        exp = experiment("rospo_ideal", seconds)
+    def __init__(self, tmp_path, seconds: float, *fault, scenario: str = "rospo_ideal"):
+        exp = experiment(scenario, seconds)
         bag, platform, graph = files(exp)
         run = rospo("play", bag, "--platform", platform, "--graph", graph, "--out", tmp_path / "run", *fault,
                     "--no-plots")
@@ -130,6 +130,7 @@ class FaultRun:
         self.t0 = min(e.stamp_ns for rows in self.estimates.values() for e in rows)
         truth = np.load(exp / "truth.npz")
         self.omega_true = dict(zip(truth["stamps_ns"].tolist(), truth["omega"]))
+        self.z_i_true = dict(zip(truth["stamps_ns"].tolist(), truth["z_i"]))
 
     def after(self, agent: int, seconds: float):
         return [e for e in self.estimates[agent] if (e.stamp_ns - self.t0) * 1e-9 > seconds]
@@ -165,6 +166,21 @@ def test_a_killed_agent_does_not_stop_the_others_in_a_live_run(tmp_path):
         log = (tmp_path / "run" / "logs" / f"agent_{a}.log").read_text()
         said = [line for line in log.splitlines() if "1 neighbour(s) silent" in line]
         assert 3 <= len(said) <= 12, (a, said)
+
+
+def test_a_neighbour_stands_for_a_killed_agent_on_the_real_graph(tmp_path):
+    """A 4-robot ring played live; agent 2 is killed at 16 s, once the centroid has settled.
+    Agent 1 (its neighbour of smallest id) says it stands for it, takes its inputs from
+    /agent_2/input, and every survivor's z_i stays about the centroid of all four contact
+    points: within 1 cm RMS over the last 8 s (without, it would move |z_2| / 3, 13 cm)."""
+    run = FaultRun(tmp_path, 30.0, "--kill", "2@16", scenario="ring_4")
+    log = (tmp_path / "run" / "logs" / "agent_1.log").read_text()
+    assert "agent 2 is gone; standing for it" in log, log[-2000:]
+    for a in (1, 3, 4):
+        rows = [e for e in run.after(a, 22.0) if np.isfinite(e.z_i[0])]
+        assert len(rows) > 400, (a, len(rows))
+        err = [np.hypot(*np.subtract(e.z_i, run.z_i_true[e.stamp_ns][a - 1])) for e in rows]
+        assert np.sqrt(np.mean(np.square(err))) < 0.01, (a, np.sqrt(np.mean(np.square(err))))
 
 
 def test_a_restarted_agent_rejoins_a_live_run_and_nobody_else_restarts(tmp_path):
