@@ -162,20 +162,26 @@ def _published_errors(results, traj):
     return worst
 
 
+def _live_noisy(**timing):
+    """rospo_noisy through LiveNetwork with this timing: the trajectory, the estimates per
+    sample, and each agent's metrics."""
+    from rospo_estimator.core.network import LiveNetwork
+    traj = simulated("rospo_noisy")
+    graph = Graph.build(range(1, 5), traj.scenario.edges)
+    results = LiveNetwork(graph, EstimatorParams(num_agents=4), seed=7, **timing).run(agent_samples(traj))
+    ref = truth_reference(traj)
+    metrics = {a: agent_metrics(estimate_arrays([r[a] for r in results]), ref, a) for a in graph.agents}
+    return traj, results, metrics
+
+
 def test_long_and_jittered_delays_keep_the_centroid_and_the_fits():
     """Messages 0-8 samples late (up to 90 ms at 100 Hz), 10 % lost. Stage 5 takes each pair of
     states once, both ends alike, and the rate is carried forward over the lag: z_i within
     1 cm, J within 1 %, z_C within three quarters of |z_C| (zero fails), every published value
     within the lab targets. Before, z_i was 2.5 cm off, J 4.2 %, and a J 5.0 % off was
     published."""
-    from rospo_estimator.core.network import LiveNetwork
-    traj = simulated("rospo_noisy")
-    graph = Graph.build(range(1, 5), traj.scenario.edges)
-    net = LiveNetwork(graph, EstimatorParams(num_agents=4), seed=7, max_delay=8, loss=0.1)
-    results = net.run(agent_samples(traj))
-    ref = truth_reference(traj)
-    for a in graph.agents:
-        m = agent_metrics(estimate_arrays([r[a] for r in results]), ref, a)
+    traj, results, metrics = _live_noisy(max_delay=8, loss=0.1)
+    for a, m in metrics.items():
         assert m["z_i"]["rms_error_last_third"] < 0.01, (a, m["z_i"])
         assert m["inertia"]["rms_error_last_third"] < 0.01, (a, m["inertia"])
         assert m["mass"]["rms_error_last_third"] < 0.01, (a, m["mass"])
@@ -192,14 +198,8 @@ def test_a_delay_of_100_ms_keeps_the_kinematics_and_holds_the_fits():
     lag, was 2 cm off). The force and torque totals, tracked by that slowed consensus, are too
     loose for the fits (z_C came out 1.5-2.3 cm off): beyond 100 ms of lag the team's fits
     hold, and nothing is published rather than that."""
-    from rospo_estimator.core.network import LiveNetwork
-    traj = simulated("rospo_noisy")
-    graph = Graph.build(range(1, 5), traj.scenario.edges)
-    net = LiveNetwork(graph, EstimatorParams(num_agents=4), seed=7, max_delay=11, min_delay=9)
-    results = net.run(agent_samples(traj))
-    ref = truth_reference(traj)
-    for a in graph.agents:
-        m = agent_metrics(estimate_arrays([r[a] for r in results]), ref, a)
+    traj, results, metrics = _live_noisy(max_delay=11, min_delay=9)
+    for a, m in metrics.items():
         assert m["z_i"]["rms_error_last_third"] < 0.01, (a, m["z_i"])
         assert m["omega"]["rms_error_last_third"] < 0.05, (a, m["omega"])
         assert m["z_i"]["valid_fraction_last_third"] > 0.95, (a, m["z_i"])
