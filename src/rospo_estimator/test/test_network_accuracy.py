@@ -196,7 +196,7 @@ def test_a_delay_of_100_ms_keeps_the_kinematics_and_holds_the_fits():
     3 cm off and never settled: each edge vector was turned by one sample where it was ten
     old, and the network mean of the centroid states, tracked by a consensus slowed for the
     lag, was 2 cm off). The force and torque totals, tracked by that slowed consensus, are too
-    loose for the fits (z_C came out 1.5-2.3 cm off): beyond 100 ms of lag the team's fits
+    loose for the fits (z_C came out 1.5-2.3 cm off): beyond 80 ms of lag the team's fits
     hold, and nothing is published rather than that."""
     traj, results, metrics = _live_noisy(max_delay=11, min_delay=9)
     for a, m in metrics.items():

@@ -56,7 +56,7 @@ _MAX_WEIGHT = 1e6
 # next, while the offset itself only drifts.
 _MEAN_TIME = 0.5
 _LAG_WINDOW = 2.0      # s of a neighbour's arrivals whose lag the consensus gain is set for
-_MAX_LAG = 0.1         # s: a pairing lag beyond this holds the team's fits
+_MAX_LAG = 0.08        # s: a pairing lag beyond this holds the team's fits
 _LOSS_TIME = 2.0       # s over which the fraction of input samples lost is averaged ...
 _MAX_LOSS = 0.15       # ... and above which this robot holds the team's fits
 
