@@ -56,6 +56,7 @@ _MAX_WEIGHT = 1e6
 # next, while the offset itself only drifts.
 _MEAN_TIME = 0.5
 _LAG_WINDOW = 2.0      # s of a neighbour's arrivals whose lag the consensus gain is set for
+_FRESH_SAMPLES = 3     # a neighbour's z is taken while its edge's newest pair is this recent
 _MAX_LAG = 0.08        # s: a pairing lag beyond this holds the team's fits
 _LOSS_TIME = 2.0       # s over which the fraction of input samples lost is averaged ...
 _MAX_LOSS = 0.15       # ... and above which this robot holds the team's fits
@@ -91,6 +92,7 @@ class AgentEstimator:
         self._frame_edge: int | None = None   # the neighbour whose edge direction is the body frame
         self._frame = (1.0, 0.0)
         self._frame_set = False
+        self._frame_offset = (1.0, 0.0)       # turns the frame edge's direction onto the frame
         # Per quantity (J, m, z_C): held within its converged bound, and within its publishing one.
         self._converged_steady = [Steady(int(p.converged_hold * 1e9)) for _ in range(3)]
         self._published_steady = [Steady(int(p.publish_hold * 1e9)) for _ in range(3)]
@@ -132,6 +134,7 @@ class AgentEstimator:
         self.departed: dict[int, tuple[float, float]] = {}   # gone robots' z, world frame, this sample
         self._members = 1.0                 # robots per consensus member, on average (see _custody)
         self._departed_body: dict[int, tuple[float, float]] = {}   # departed's z in our body frame
+        self._edge_body: dict[int, tuple[float, float]] = {}       # each neighbour's z, likewise, while heard
         self._keeping: dict[int, tuple[float, float]] = {}   # gone neighbours stood for, their z
         self._kept_inputs: Mapping[int, Measurement] | None = None
         self._kept_fed: set[int] = set()    # ... whose inputs were fed this sample
@@ -670,15 +673,27 @@ class AgentEstimator:
         for j, (bx, by) in body.items():
             gone[j] = (fx * bx - fy * by, fy * bx + fx * by)
         found = []
+        edge_body = self._edge_body
         for j, msg in self._latest.items():      # one pass: this runs at every sample
             if stamp - msg.stamp_ns > self.timeout_ns:
-                position = self.edges[j].position
-                if j not in gone and position is not None:
-                    # The edge describes its newest pair, neighbor_timeout ago or more.
-                    rate = self.omega if not math.isnan(self.omega) else self.edges[j].omega
-                    position = rotate(position, rate * (stamp - self._edge_stamp.get(j, stamp)) * 1e-9)
-                    found.append((j, (z_i[0] - position[0], z_i[1] - position[1])))
+                held = edge_body.get(j)
+                if j not in gone and held is not None:
+                    # Its z as it was while it was last heard, in our body frame, where it is
+                    # constant. Worked out when it is found silent instead, from our z_i then
+                    # and the edge turned on over the silence, it came out 27 mm off on a
+                    # 6-robot ring at 200 Hz (our z_i had moved while its last sums stood
+                    # frozen in the consensus), and J 1.7 % with it.
+                    found.append((j, (fx * held[0] - fy * held[1], fy * held[0] + fx * held[1])))
                 continue
+            position = self.edges[j].position
+            behind = stamp - self._edge_stamp.get(j, 0)
+            if position is not None and behind <= _FRESH_SAMPLES * self.ts_ns:
+                # The frame describes the previous sample; the edge its newest pair.
+                lag = (behind - self.ts_ns) * 1e-9
+                if lag:
+                    position = rotate(position, omega * lag)
+                zx, zy = z_i[0] - position[0], z_i[1] - position[1]
+                edge_body[j] = (fx * zx + fy * zy, fx * zy - fy * zx)
             for k, d in enumerate(msg.departed_ids):
                 if d not in gone and d != self.agent_id:
                     found.append((d, rotate((msg.departed_z[2 * k], msg.departed_z[2 * k + 1]),
@@ -687,6 +702,27 @@ class AgentEstimator:
             if j not in gone:
                 gone[j] = (zx, zy)
                 body[j] = (fx * zx + fy * zy, fx * zy - fy * zx)
+
+    def _switch_frame_edge(self, stamp: int, omega: float) -> int:
+        """The frame edge's neighbour went silent: its direction no longer follows the load,
+        and pulling the frame towards it turned the frame (and everything held in it: z_C, a
+        gone robot's z) away with the rate's errors, 27 mm on a gone robot's z. The longest
+        edge still heard from takes over, through the constant angle between its direction
+        and the frame now, so that the frame itself does not move."""
+        live = [j for j, e in self.edges.items() if e.settled and e.direction is not None
+                and stamp - self._edge_stamp.get(j, 0) <= self.timeout_ns]
+        if not live:
+            return self._frame_edge if self._frame_edge is not None else next(iter(self.edges))
+        j = max(live, key=lambda k: abs(self.edges[k].length))
+        ex, ey = self.edges[j].direction or (1.0, 0.0)
+        lag = (stamp - self.ts_ns - self._edge_stamp.get(j, stamp - self.ts_ns)) * 1e-9
+        if lag:
+            ex, ey = rotate((ex, ey), omega * lag)
+        fx, fy = rotate(self._frame, omega * self.params.sample_time * self._gap)
+        # offset such that offset * direction = frame
+        self._frame_offset = (fx * ex + fy * ey, fy * ex - fx * ey)
+        self._frame_edge = j
+        return j
 
     def _body_frame(self, stamp: int, omega: float) -> tuple[float, float]:
         """A unit vector turning with the load at the previous sample (the time the rate
@@ -697,12 +733,19 @@ class AgentEstimator:
         frame_edge = self._frame_edge
         if frame_edge is None:
             raise RuntimeError("the body frame is asked for before its edge is chosen")
+        if self._frame_set and stamp - self._edge_stamp.get(frame_edge, stamp) > self.timeout_ns:
+            frame_edge = self._switch_frame_edge(stamp, omega)
         edge = self.edges[frame_edge]
         direction = edge.direction
         if direction is None:
             raise RuntimeError("the body frame is asked for before its edge has a direction")
         lag = (stamp - self.ts_ns - self._edge_stamp.get(frame_edge, stamp - self.ts_ns)) * 1e-9
         measured = rotate(direction, omega * lag) if lag else direction
+        ox, oy = self._frame_offset
+        if ox != 1.0:
+            measured = (ox * measured[0] - oy * measured[1], oy * measured[0] + ox * measured[1])
+        if stamp - self._edge_stamp.get(frame_edge, stamp) > self.timeout_ns:
+            measured = rotate(self._frame, omega * self.params.sample_time * self._gap)   # no edge left: turn only
         if not self._frame_set:
             self._frame_set = True
             self._frame = measured
