@@ -134,7 +134,7 @@ class AgentEstimator:
         self.departed: dict[int, tuple[float, float]] = {}   # gone robots' z, world frame, this sample
         self._members = 1.0                 # robots per consensus member, on average (see _custody)
         self._departed_body: dict[int, tuple[float, float]] = {}   # departed's z in our body frame
-        self._edge_body: dict[int, tuple[float, float]] = {}       # each neighbour's z, likewise, while heard
+        self._heard_body: dict[int, tuple[float, float]] = {}      # each neighbour's z, likewise, while heard
         self._keeping: dict[int, tuple[float, float]] = {}   # gone neighbours stood for, their z
         self._kept_inputs: Mapping[int, Measurement] | None = None
         self._kept_fed: set[int] = set()    # ... whose inputs were fed this sample
@@ -193,18 +193,31 @@ class AgentEstimator:
     def _live(self, stamp_ns: int) -> list[tuple[int, ExchangeMessage]]:
         return [(j, m) for j, m in self._latest.items() if stamp_ns - m.stamp_ns <= self.timeout_ns]
 
-    def _paired(self, j: int) -> tuple[ExchangeMessage, ExchangeMessage] | None:
-        """(j's message, ours) of the newest sample stamp both of us have sent a message for."""
-        own_iter = reversed(self._sent_history)      # both newest first: the match is near the end
+    def _pairs_newest_first(self, j: int, after: int = 0) -> list[tuple[ExchangeMessage, ExchangeMessage]]:
+        """(j's message, ours) of each sample stamp after `after` that both of us have sent a
+        message for, newest first; only the first when `after` is 0 (both histories are
+        walked from their newest end: the match is near it)."""
+        found: list[tuple[ExchangeMessage, ExchangeMessage]] = []
+        own_iter = reversed(self._sent_history)
         own = next(own_iter, None)
         for theirs in reversed(self._received[j]):
-            while own is not None and own.stamp_ns > theirs.stamp_ns:
+            stamp = theirs.stamp_ns
+            if stamp <= after:
+                break
+            while own is not None and own.stamp_ns > stamp:
                 own = next(own_iter, None)
             if own is None:
-                return None
-            if own.stamp_ns == theirs.stamp_ns:
-                return theirs, own
-        return None
+                break
+            if own.stamp_ns == stamp:
+                found.append((theirs, own))
+                if not after:
+                    break
+        return found
+
+    def _paired(self, j: int) -> tuple[ExchangeMessage, ExchangeMessage] | None:
+        """(j's message, ours) of the newest sample stamp both of us have sent a message for."""
+        found = self._pairs_newest_first(j)
+        return found[0] if found else None
 
     def _new_pairs(self, j: int) -> list[tuple[ExchangeMessage, ExchangeMessage]]:
         """(j's message, ours) of every sample stamp both of us have sent a message for and that
@@ -214,19 +227,7 @@ class AgentEstimator:
         received = self._received[j]
         if not received or received[-1].stamp_ns <= done:
             return []
-        found: list[tuple[ExchangeMessage, ExchangeMessage]] = []
-        own_iter = reversed(self._sent_history)      # both newest first, as in _paired
-        own = next(own_iter, None)
-        for theirs in reversed(received):
-            stamp = theirs.stamp_ns
-            if stamp <= done:
-                break
-            while own is not None and own.stamp_ns > stamp:
-                own = next(own_iter, None)
-            if own is None:
-                break
-            if own.stamp_ns == stamp:
-                found.append((theirs, own))
+        found = self._pairs_newest_first(j, done)
         if found:
             found.reverse()
             self._centroid_paired[j] = found[-1][0].stamp_ns
@@ -673,10 +674,10 @@ class AgentEstimator:
         for j, (bx, by) in body.items():
             gone[j] = (fx * bx - fy * by, fy * bx + fx * by)
         found = []
-        edge_body = self._edge_body
+        heard_body = self._heard_body
         for j, msg in self._latest.items():      # one pass: this runs at every sample
             if stamp - msg.stamp_ns > self.timeout_ns:
-                held = edge_body.get(j)
+                held = heard_body.get(j)
                 if j not in gone and held is not None:
                     # Its z as it was while it was last heard, in our body frame, where it is
                     # constant. Worked out when it is found silent instead, from our z_i then
@@ -693,7 +694,7 @@ class AgentEstimator:
                 if lag:
                     position = rotate(position, omega * lag)
                 zx, zy = z_i[0] - position[0], z_i[1] - position[1]
-                edge_body[j] = (fx * zx + fy * zy, fx * zy - fy * zx)
+                heard_body[j] = (fx * zx + fy * zy, fx * zy - fy * zx)
             for k, d in enumerate(msg.departed_ids):
                 if d not in gone and d != self.agent_id:
                     found.append((d, rotate((msg.departed_z[2 * k], msg.departed_z[2 * k + 1]),
@@ -714,7 +715,10 @@ class AgentEstimator:
         if not live:
             return self._frame_edge if self._frame_edge is not None else next(iter(self.edges))
         j = max(live, key=lambda k: abs(self.edges[k].length))
-        ex, ey = self.edges[j].direction or (1.0, 0.0)
+        direction = self.edges[j].direction
+        if direction is None:
+            raise RuntimeError("a frame edge without a direction")     # `live` only has edges with one
+        ex, ey = direction
         lag = (stamp - self.ts_ns - self._edge_stamp.get(j, stamp - self.ts_ns)) * 1e-9
         if lag:
             ex, ey = rotate((ex, ey), omega * lag)
