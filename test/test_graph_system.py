@@ -260,6 +260,48 @@ def test_lockstep_that_cannot_progress_fails_in_one_line(tmp_path):
     assert lines[-1].startswith("rospo: graph did not come up in 5 s") and "/agent_4/" in lines[-1], run.stderr
 
 
+def test_lockstep_survives_a_stalled_player_to_the_last_bit(tmp_path):
+    """The player (this CLI process) is stopped for 3 s mid-run, as a loaded machine can: the
+    agents, hearing no input for over a second, take up /contact_twist and /force again, whose
+    transient-local history then replays. Nothing of it is stepped twice (none rejected, every
+    robot numbers its messages alike), and the run goes on to equal the in-process network
+    bit for bit."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+    exp = experiment("rospo_ideal", 40.0)
+    bag, platform, graph = files(exp)
+    out = tmp_path / "run"
+    proc = subprocess.Popen([sys.executable, "-m", "rospo_estimator.cli", "play", str(bag), "--platform",
+                             str(platform), "--graph", str(graph), "--out", str(out), "--lockstep", "--no-plots",
+                             "--record-all"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT)
+    try:
+        log = out / "logs" / "agent_1.log"
+        end = time.monotonic() + 120
+        while not (log.exists() and "inputs from /agent_1/input" in log.read_text()):
+            assert proc.poll() is None and time.monotonic() < end, "the run never started"
+            time.sleep(0.1)
+        time.sleep(1.0)
+        os.kill(proc.pid, signal.SIGSTOP)
+        time.sleep(3.0)
+        os.kill(proc.pid, signal.SIGCONT)
+        stdout, stderr = proc.communicate(timeout=300)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 0, stderr[-3000:] + stdout[-2000:]
+    assert "no input sample for" in log.read_text(), "the stall did not happen"
+    played = read_estimates(out / "estimates")
+    reference = offline_estimates(exp)
+    for agent, rows in reference.items():
+        assert len(played[agent]) == len(rows) == 4001
+        assert played[agent][-1].rejected_samples == 0, agent
+        for ours, theirs in zip(played[agent], rows):
+            assert repr(dataclasses.astuple(ours)) == repr(dataclasses.astuple(theirs))
+
+
 BRIDGE_TWIN = r'''
 import time, rclpy
 from geometry_msgs.msg import WrenchStamped

@@ -89,6 +89,8 @@ class AgentNode(Node):
         self._subscribe_split()
         self._combined = False
         self._split_until: int | None = None     # newest stamp completed from the pair, when it was left
+        self._newest: int | None = None          # newest stamp queued, from either
+        self._split_floor: int | None = None     # ... when the pair was taken up again
         self.create_subscription(AgentInput, f"/agent_{agent_id}/input", self._on_input, in_qos, raw=True)
         for j in self.core.neighbors:
             self.create_subscription(Exchange, f"/agent_{j}/exchange",
@@ -151,6 +153,12 @@ class AgentNode(Node):
     def _pair(self, stamp: int, twist=None, wrench=None) -> None:
         if self._combined:
             return                 # a half already on its way when the pair was left
+        if self._split_floor is not None and stamp <= self._split_floor:
+            # Had from /input already: a lockstep (transient-local) pair taken up again replays
+            # its history. Stepped, each would be rejected, and robots that rejected different
+            # numbers of them would number their messages differently: the lockstep graph
+            # stalled so, waiting for a message index its neighbour never sends.
+            return
         if twist is not None:
             self._twists[stamp] = twist
         if wrench is not None:
@@ -166,6 +174,7 @@ class AgentNode(Node):
 
     def _queue(self, sample: Measurement) -> None:
         self._ready.append(sample)
+        self._newest = sample.stamp_ns if self._newest is None else max(self._newest, sample.stamp_ns)
         self._last_input = time.monotonic()
         self._advance()
 
@@ -256,6 +265,7 @@ class AgentNode(Node):
         quiet = time.monotonic() - self._last_input
         if quiet > 1.0 and self._combined:        # rospo's bridge gone: listen to the pair again
             self._combined = False
+            self._split_floor = self._newest
             self._subscribe_split()
         if quiet > 1.0:
             self.get_logger().warning(f"agent {self.agent_id}: no input sample for {quiet:.0f} s "
