@@ -61,8 +61,11 @@ def summarize(rows, label) -> list[str]:
         dec = np.median([r[q]["rms_last_third"] if math.isfinite(r[q]["rms_last_third"]) else np.inf for r in rows])
         ora = np.median([r["oracle"][q] for r in rows])
         settle = [r[q]["settle_s"] for r in rows if math.isfinite(r[q]["settle_s"])]
+        honesty = [r[q].get("error_per_std", math.nan) for r in rows]
+        honesty = [h for h in honesty if math.isfinite(h)]
         ratios.append(f"{q}: oracle med {_fmt(q, ora)}, ratio {dec / ora if ora > 0 else math.inf:5.2f}, "
-                      f"settle med {np.median(settle) if settle else math.nan:5.1f}s")
+                      f"settle med {np.median(settle) if settle else math.nan:5.1f}s, "
+                      f"|err|/std med {np.median(honesty) if honesty else math.nan:4.2f}")
     lines.append(f"{'':30s}" + "; ".join(ratios))
     return lines
 

@@ -93,7 +93,9 @@ def test_family_members_meet_the_targets_and_never_claim_a_wrong_convergence(see
 def test_on_a_slow_star_every_robot_publishes_the_best_placed_robots_values():
     """Ten robots on a star at 50 Hz: the leaves see the net wrench through one hub, late, and
     their own fits cannot vouch for J and z_C. They publish the team's precision-weighted J and
-    m and the hub's relayed z_C instead, inside the lab targets, never NaN in the last third."""
+    m and the hub's relayed z_C instead, inside the lab targets, over the last 20 s (m comes out
+    at about 64 s, once its std is within 3 %), NaN at 1 % of the samples at most (where the
+    team's std, an average by consensus, jumps for a sample)."""
     from rospo_estimator.core.graph import Graph
     from rospo_estimator.core.network import NetworkRunner
     from rospo_estimator.core.params import EstimatorParams
@@ -103,7 +105,7 @@ def test_on_a_slow_star_every_robot_publishes_the_best_placed_robots_values():
     traj = PlatformSimulator(sc).run()
     n = sc.num_turrets
     net = NetworkRunner(Graph.build(range(1, n + 1), sc.edges), EstimatorParams(num_agents=n, sample_time=1 / sc.rate_hz))
-    tail = 2 * len(traj.t) // 3
+    tail = len(traj.t) - int(20 * sc.rate_hz)
     errors, own = [], []
     for k, sample in enumerate(agent_samples(traj)):
         estimates = net.step(sample)
@@ -113,8 +115,8 @@ def test_on_a_slow_star_every_robot_publishes_the_best_placed_robots_values():
                                math.dist(e.z_c, traj.z_c[k])))
                 own.append(abs(net.agents[a]._own.inertia / sc.inertia - 1))
     errors = np.array(errors)
-    assert np.all(np.isfinite(errors))
-    rms = np.sqrt(np.mean(errors ** 2, axis=0))
+    assert np.mean(np.isfinite(errors)) > 0.99
+    rms = np.sqrt(np.nanmean(errors ** 2, axis=0))
     assert rms[0] < 0.05 and rms[1] < 0.05 and rms[2] < min(0.02, 0.2 * sc.com_offset), rms
     # What the robots' own fits give, NaN (not vouched for) counted as a miss: worse.
     own = np.where(np.isfinite(own), own, 1.0)
@@ -152,3 +154,30 @@ def test_a_value_is_published_only_once_it_has_held_still_so_none_is_off_by_more
     rms = np.sqrt(np.mean(errors ** 2, axis=0))
     assert rms[0] < 0.01 and rms[1] < 0.01 and rms[2] < min(0.005, 0.2 * sc.com_offset), rms
     assert len(first) == 3 * n and max(first.values()) < 60.0            # and not held back for ever
+
+
+def test_a_value_is_published_only_with_a_std_within_the_share_of_the_targets_and_z_c_with_j():
+    """Five robots on a ring at 250 Hz, lab noise, hard Coulomb wheels, CoM 32 cm off: the
+    first solves of stage 9 left out the Coulomb term the data were starting to call for, and
+    z_C was published 2.4 cm off with a std of 5 mm (3147 samples beyond the 2 cm target). Now
+    the std counts the term left out; a value is published only at samples where its std is
+    within publish_std_share (0.6) of the targets (3 %, 1.2 cm), and z_C only with the J of its fit."""
+    from rospo_estimator.core.graph import Graph
+    from rospo_estimator.core.network import NetworkRunner
+    from rospo_estimator.core.params import EstimatorParams
+    from rospo_estimator.sim.inputs import agent_samples
+    sc = scenario(21018, noise="lab")
+    assert sc.num_turrets == 5 and sc.rate_hz == 250.0 and sc.com_offset > 0.3
+    traj = PlatformSimulator(sc).run()
+    n = sc.num_turrets
+    net = NetworkRunner(Graph.build(range(1, n + 1), sc.edges), EstimatorParams(num_agents=n, sample_time=1 / sc.rate_hz))
+    shown = 0
+    for k, sample in enumerate(agent_samples(traj)):
+        for a, e in net.step(sample).items():
+            assert not e.mass_std > 0.03 * e.mass and not e.inertia_std > 0.03 * e.inertia and not e.z_c_std > 0.012
+            if math.isnan(e.z_c[0]):
+                continue
+            assert not math.isnan(e.inertia), (a, traj.t[k])
+            assert math.dist(e.z_c, traj.z_c[k]) < 0.02, (a, traj.t[k], math.dist(e.z_c, traj.z_c[k]))
+            shown += 1
+    assert shown > 0.4 * n * len(traj.t)          # and published for most of the run

@@ -142,6 +142,27 @@ def test_nested_least_squares_selects_the_smallest_sufficient_model():
         assert np.allclose(fit.theta, truth, atol=0.01)
 
 
+def test_a_term_left_out_counts_in_the_std():
+    """A second column the data call for, but not yet strongly enough to be chosen (F between
+    1 and the bar): the smaller model's value is biased by the column left out, by 6-7 of its
+    residual standard deviations. The std reported covers it: it counts the two models'
+    difference (less its share of noise) as a squared bias."""
+    rng = np.random.default_rng(5)
+    x0 = rng.normal(size=40)
+    x = np.column_stack([x0, 0.9 * x0 + 0.3 * rng.normal(size=40)])
+    y = x @ np.array([1.0, 0.6]) + rng.normal(scale=0.5, size=40)
+    fits = {}
+    for models in ((1,), (1, 2)):
+        ls = NestedLeastSquares(2, models, math.inf, rows_per_window=1)
+        ls.add(x, y)
+        fits[models] = ls.solve()
+    alone, nested = fits[(1,)], fits[(1, 2)]
+    assert nested.columns == 1 and nested.theta[0] == pytest.approx(alone.theta[0])
+    error = abs(nested.theta[0] - 1.0)
+    assert error > 4 * alone.std(0)                     # the residuals cannot see the bias
+    assert error < 2 * nested.std(0)                    # the model's uncertainty does
+
+
 def test_forgetting_follows_a_change():
     rng = np.random.default_rng(4)
     ls = NestedLeastSquares(1, (1,), memory_rows=200, rows_per_window=1)

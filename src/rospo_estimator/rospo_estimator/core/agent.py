@@ -314,7 +314,7 @@ class AgentEstimator:
         inertia, inertia_std, mass, mass_std, converged = self._agreed(mean, z_c_std)
         identified = self._own.identified | self._identified(inertia, mass)
         converged = self._held(stamp, converged, inertia, mass)
-        published = self._steady(stamp, inertia, mass, z_c_std)
+        published = self._steady(stamp, inertia, inertia_std, mass, mass_std, z_c_std)
         converged &= published
         if not published & CONVERGED_INERTIA:
             inertia = inertia_std = NAN
@@ -923,16 +923,32 @@ class AgentEstimator:
             (CONVERGED_MASS, bits & CONVERGED_MASS != 0, (mass,), p.converged_relative_std * mass),
             (CONVERGED_Z_C, bits & CONVERGED_Z_C != 0, self._body_com(), p.converged_com_std)))
 
-    def _steady(self, stamp: int, inertia: float, mass: float, z_c_std: float) -> int:
-        """Bits of the quantities to publish: those within their publishing bounds (z_C's std
-        within publish_steady_com) that have stayed within publish_steady_* of one value for
-        publish_hold seconds. A value still moving by more than the lab targets is not a claim."""
+    def _steady(self, stamp: int, inertia: float, inertia_std: float, mass: float, mass_std: float,
+                z_c_std: float) -> int:
+        """Bits of the quantities to publish: those that have stayed within publish_steady_*
+        of one value for publish_hold seconds (z_C while its std is within publish_steady_com),
+        at samples where their std is within publish_std_share of publish_steady_*. A value
+        still moving by more than the lab targets is not a claim, nor one whose std is near
+        them: values published with an honest std of 7-8 % were 5-6 % off. z_C comes out of
+        the same fit as J, and only with it: a fit whose J has not settled yet gave z_C 2.4 cm
+        off with a std of 4 mm (hard Coulomb friction, CoM 32 cm off)."""
         p = self.params
-        return _steady_bits(stamp, self._published_steady, (
+        bits = _steady_bits(stamp, self._published_steady, (
             (CONVERGED_INERTIA, not math.isnan(inertia), (inertia,), p.publish_steady_relative * inertia),
             (CONVERGED_MASS, not math.isnan(mass), (mass,), p.publish_steady_relative * mass),
             (CONVERGED_Z_C, self._com_held is not None and z_c_std <= p.publish_steady_com, self._body_com(),
              p.publish_steady_com)))
+        # The std, sample by sample, without breaking the hold: the team's std is an average
+        # of the robots' by consensus and can jump for a sample (0.7 % to 3.1 % and back), with
+        # the value (a J 5.1 % off, std 3.6 %, messages 0-8 samples late).
+        share = p.publish_std_share
+        if not inertia_std <= share * p.publish_steady_relative * inertia:
+            bits &= ~CONVERGED_INERTIA
+        if not mass_std <= share * p.publish_steady_relative * mass:
+            bits &= ~CONVERGED_MASS
+        if not (z_c_std <= share * p.publish_steady_com and bits & CONVERGED_INERTIA):
+            bits &= ~CONVERGED_Z_C
+        return bits
 
     def _body_com(self) -> tuple[float, float]:
         return NAN2 if self._com_held is None else self._com_held[0]

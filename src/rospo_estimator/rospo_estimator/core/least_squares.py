@@ -52,6 +52,7 @@ class NestedLeastSquares:
         self.yy = 0.0
         self.count = 0.0
         self.fit: Fit | None = None        # the latest solve's, kept by queue()
+        self._columns = 0                  # of the model chosen at the last solve
 
     def queue(self, rows, ys) -> bool:
         """Hold rows until `batch` of them are in, then add them in one update and solve.
@@ -163,28 +164,35 @@ class NestedLeastSquares:
             forward.append(s / ci[i])
         independent = self.count / self.kappa
         chosen: tuple[int, list[float], float] | None = None
+        largest: tuple[int, list[float], float] | None = None
         for q in self.models:
             if q > usable:
                 break
             theta, rss1 = self._theta(q, scale, chol, forward)
             if chosen is None:
-                chosen = (q, theta, rss1)
+                chosen = largest = (q, theta, rss1)
                 continue
             q0, _, rss0 = chosen
             dof = independent - q
             if dof <= 1.0:
                 break
+            largest = (q, theta, rss1)
             gain = rss0 - rss1
             if gain <= 1e-12 * max(self.yy, 1e-300):
                 continue
             f_stat = (gain / (q - q0)) / max(rss1 / dof, 1e-300)
             # Significant beyond chance, and worth it: a term that takes out less than a
             # twentieth of the misfit only models the discretization or the consensus error.
-            if f_stat > self.f_critical and gain > self.min_gain * rss0:
+            # A term chosen at the last solve stays at half the bar (hysteresis): a term whose F
+            # hovers at the bar switched in and out solve after solve, the value and the std
+            # with it, and the agreement average spiked by 10 % on a weight switching so.
+            bar = 0.5 if q <= self._columns else 1.0
+            if f_stat > bar * self.f_critical and gain > bar * self.min_gain * rss0:
                 chosen = (q, theta, rss1)
         if chosen is None:
             return None
         q, theta_q, rss = chosen
+        self._columns = q
         dof = max(1.0, self.count - self.kappa * q)
         c = self.kappa * rss / dof           # kappa sigma^2
         # (L L^T)^-1 = L^-T L^-1, L^-1 by forward substitution on the leading block.
@@ -204,6 +212,22 @@ class NestedLeastSquares:
                 for t in range(j, q):
                     s += inv_l[t][i] * inv_l[t][j]
                 cov[i][j] = cov[j][i] = c * s / (scale[i] * scale[j])
+        # The model's uncertainty: where the largest model the data identify fits better than
+        # chance (F above 1) but not yet well enough to be chosen, the chosen model's values may
+        # be off by as much as the two differ, whatever its residuals say. The squared
+        # difference d d^T less its share of noise (1/F of it) counts as a squared bias. A fit that
+        # left out a Coulomb term so published z_C 2.4 cm off with a std of 5 mm, the models 2 cm apart.
+        if largest is not None and largest[0] > q:
+            q1, theta_1, rss1 = largest
+            dof = independent - q1
+            if dof > 1.0 and rss1 > 0.0:
+                f_stat = ((rss - rss1) / (q1 - q)) / (rss1 / dof)
+                if f_stat > 1.0:
+                    share = 1.0 - 1.0 / f_stat
+                    d = [theta_1[i] - theta_q[i] for i in range(q)]
+                    for i in range(q):
+                        for j in range(q):
+                            cov[i][j] += share * d[i] * d[j]
         theta_full = tuple(theta_q) + (0.0,) * (p - q)
         excitation = float(np.linalg.eigvalsh(np.array([row[:q] for row in norm[:q]]))[0])
         return Fit(theta_full, tuple(map(tuple, cov)), q, excitation, math.sqrt(rss / max(self.count, 1.0)), self.count)

@@ -82,6 +82,9 @@ class EstimatorParams:
     publish_steady_relative: float = 0.05
     publish_steady_com: float = 0.02
     publish_hold: float = 5.0
+    # ... and only while its std is within this share of those bounds (3 %, 1.2 cm): values
+    # published with an honest std of 7-8 % were 5-6 % off, beyond the targets.
+    publish_std_share: float = 0.6
     # Smallest eigenvalue of a fit's normalized information matrix below which the data do not
     # identify the load (its columns are nearly collinear: no excitation).
     min_excitation: float = 1e-3
@@ -101,7 +104,7 @@ class EstimatorParams:
                 raise ValueError(f"{name} must be one of {FRICTION_MODELS}, got {getattr(self, name)!r}")
         for name in ("com_hold_time", "rotation_window", "mass_window", "rotation_memory", "mass_memory",
                      "mass_row_com_std", "fit_row_period", "fit_solve_period", "publish_steady_relative",
-                     "publish_steady_com"):
+                     "publish_steady_com", "publish_std_share"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be positive, got {getattr(self, name)}")
         if not 0.0 < self.consensus_gain <= 1.0:

@@ -66,11 +66,19 @@ def judge(sc: Scenario, **params) -> dict:
             "published_wrong": int(np.sum(np.isfinite(err) & (err > wrong))),
             # ... and of those, off by more than three of their own standard deviations too.
             "published_overconfident": int(np.sum(np.isfinite(err) & (err > wrong) & (err > 3.0 * std[..., i]))),
+            # How honest the std is: the median of |error| / std over the values published in
+            # the last third (about 0.67 for a calibrated Gaussian std; far below, pessimistic).
+            "error_per_std": _median_ratio(t_err, std[tail][..., i]),
             "diverged": bool(np.nanmax(t_err, initial=0.0) / scale > DIVERGED),
             "settle_s": _settle_time(inside, traj.t),
             "within_target": bool(np.all(np.isfinite(rms)) and np.max(rms) <= tgt),
         }
     return out
+
+
+def _median_ratio(err: np.ndarray, std: np.ndarray) -> float:
+    ok = np.isfinite(err) & np.isfinite(std) & (std > 0)
+    return float(np.median(err[ok] / std[ok])) if ok.any() else math.nan
 
 
 def _settle_time(inside: np.ndarray, t: np.ndarray) -> float:
