@@ -704,57 +704,61 @@ class AgentEstimator:
                 gone[j] = (zx, zy)
                 body[j] = (fx * zx + fy * zy, fx * zy - fy * zx)
 
-    def _switch_frame_edge(self, stamp: int, omega: float) -> int:
+    def _switch_frame_edge(self, stamp: int, omega: float, turned: tuple[float, float]) -> int:
         """The frame edge's neighbour went silent: its direction no longer follows the load,
         and pulling the frame towards it turned the frame (and everything held in it: z_C, a
         gone robot's z) away with the rate's errors, 27 mm on a gone robot's z. The longest
         edge still heard from takes over, through the constant angle between its direction
-        and the frame now, so that the frame itself does not move."""
+        and the frame now (`turned`), so that the frame itself does not move."""
         live = [j for j, e in self.edges.items() if e.settled and e.direction is not None
                 and stamp - self._edge_stamp.get(j, 0) <= self.timeout_ns]
         if not live:
             return self._frame_edge if self._frame_edge is not None else next(iter(self.edges))
         j = max(live, key=lambda k: abs(self.edges[k].length))
-        direction = self.edges[j].direction
+        direction = self._direction_at_frame_time(j, stamp, omega)
         if direction is None:
             raise RuntimeError("a frame edge without a direction")     # `live` only has edges with one
         ex, ey = direction
-        lag = (stamp - self.ts_ns - self._edge_stamp.get(j, stamp - self.ts_ns)) * 1e-9
-        if lag:
-            ex, ey = rotate((ex, ey), omega * lag)
-        fx, fy = rotate(self._frame, omega * self.params.sample_time * self._gap)
+        fx, fy = turned
         # offset such that offset * direction = frame
         self._frame_offset = (fx * ex + fy * ey, fy * ex - fx * ey)
         self._frame_edge = j
         return j
 
+    def _direction_at_frame_time(self, j: int, stamp: int, omega: float) -> tuple[float, float] | None:
+        """Edge j's direction at the previous sample (the time the frame describes): turned by
+        omega over the time between its newest data and then, which live messages make non-zero."""
+        direction = self.edges[j].direction
+        if direction is None:
+            return None
+        lag = (stamp - self.ts_ns - self._edge_stamp.get(j, stamp - self.ts_ns)) * 1e-9
+        return rotate(direction, omega * lag) if lag else direction
+
     def _body_frame(self, stamp: int, omega: float) -> tuple[float, float]:
         """A unit vector turning with the load at the previous sample (the time the rate
         describes). A complementary filter: turned on by omega every sample, and pulled towards
-        the frame edge's direction (body-fixed, stage 2; turned by omega over the time between
-        that edge's newest data and then, which live messages make non-zero), the more the
-        faster that edge's ends move apart: near omega = 0 its direction is mostly noise."""
+        the frame edge's direction (body-fixed, stage 2; see _direction_at_frame_time), the
+        more the faster that edge's ends move apart: near omega = 0 its direction is mostly noise."""
         frame_edge = self._frame_edge
         if frame_edge is None:
             raise RuntimeError("the body frame is asked for before its edge is chosen")
+        turned = rotate(self._frame, omega * self.params.sample_time * self._gap)
         if self._frame_set and stamp - self._edge_stamp.get(frame_edge, stamp) > self.timeout_ns:
-            frame_edge = self._switch_frame_edge(stamp, omega)
+            frame_edge = self._switch_frame_edge(stamp, omega, turned)
         edge = self.edges[frame_edge]
-        direction = edge.direction
-        if direction is None:
+        measured = self._direction_at_frame_time(frame_edge, stamp, omega)
+        if measured is None:
             raise RuntimeError("the body frame is asked for before its edge has a direction")
-        lag = (stamp - self.ts_ns - self._edge_stamp.get(frame_edge, stamp - self.ts_ns)) * 1e-9
-        measured = rotate(direction, omega * lag) if lag else direction
         ox, oy = self._frame_offset
         if ox != 1.0:
             measured = (ox * measured[0] - oy * measured[1], oy * measured[0] + ox * measured[1])
         if stamp - self._edge_stamp.get(frame_edge, stamp) > self.timeout_ns:
-            measured = rotate(self._frame, omega * self.params.sample_time * self._gap)   # no edge left: turn only
+            measured = turned            # no edge left: turn only
         if not self._frame_set:
             self._frame_set = True
             self._frame = measured
             return measured
-        fx, fy = rotate(self._frame, omega * self.params.sample_time * self._gap)
+        fx, fy = turned
         weight = _FRAME_GAIN * min(1.0, (edge.speed / (_FRAME_SPEED * self.params.direction_threshold)) ** 2)
         fx += weight * (measured[0] - fx)
         fy += weight * (measured[1] - fy)
