@@ -218,10 +218,10 @@ class NestedLeastSquares:
         # difference d d^T less its share of noise (1/F of it) counts as a squared bias. A fit that
         # left out a Coulomb term so published z_C 2.4 cm off with a std of 5 mm, the models 2 cm apart.
         if largest is not None and largest[0] > q:
-            q1, theta_1, rss1 = largest
-            dof = independent - q1
-            if dof > 1.0 and rss1 > 0.0:
-                f_stat = ((rss - rss1) / (q1 - q)) / (rss1 / dof)
+            q1, theta_1, rss_1 = largest
+            dof_1 = independent - q1
+            if dof_1 > 1.0 and rss_1 > 0.0:
+                f_stat = ((rss - rss_1) / (q1 - q)) / (rss_1 / dof_1)
                 if f_stat > 1.0:
                     share = 1.0 - 1.0 / f_stat
                     d = [theta_1[i] - theta_q[i] for i in range(q)]
