@@ -92,6 +92,34 @@ def test_mass_fit_with_friction_and_without():
             assert est.fit.columns == 1 and est.friction == (0.0, 0.0)
 
 
+def pushed_mass(seed, velocity_noise=0.0, force_noise=0.0, seconds=60.0, m=5.35):
+    """A mass fit on a load under a rich push, told v_C with white noise of velocity_noise (m/s)
+    and the net force with white noise of force_noise (N), per sample."""
+    rng = random.Random(seed)
+    est = MassFit(TS, 300, 2, math.inf, "none")
+    v = [0.1, 0.0]
+    for k in range(int(seconds / TS)):
+        t = k * TS
+        f = (2.0 * math.sin(0.7 * t) + 1.0 * math.sin(2.1 * t), 1.5 * math.cos(0.5 * t + 0.3 * seed))
+        for i in (0, 1):
+            v[i] += TS * f[i] / m                        # f held over the sample that ends at v
+        est.step((v[0] + rng.gauss(0, velocity_noise), v[1] + rng.gauss(0, velocity_noise)),
+                 (f[0] + rng.gauss(0, force_noise), f[1] + rng.gauss(0, force_noise)))
+    return abs(est.mass / m - 1.0), est.mass_std / m
+
+
+@pytest.mark.parametrize("noise", [{"velocity_noise": 0.005}, {"force_noise": 0.1}])
+def test_mass_std_is_neither_over_nor_under_confident(noise):
+    """Over seeds, |error| / std sits near a calibrated Gaussian's (median 0.67). Noise at a
+    window's ends (velocities) is a sample's own and counts once; noise in the integrand
+    (forces) is shared by the overlapping windows. Counting the first as the second made the
+    std several times too large (median ratio 0.1 and below); not counting the second, too small."""
+    ratios = sorted(err / std for err, std in (pushed_mass(seed, **noise) for seed in range(12)))
+    median = 0.5 * (ratios[5] + ratios[6])
+    assert 0.25 < median < 1.5, ratios
+    assert sum(r <= 2.0 for r in ratios) >= 9, ratios
+
+
 def test_mass_rows_weighted_by_how_well_z_c_was_known():
     """v_C = v_i - omega Q (z_i + z_C): while the team's z_C is still centimetres off, the v_C
     the fit sees carries omega Q times that error. Rows from then must not bias the mass for the

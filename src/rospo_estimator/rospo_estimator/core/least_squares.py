@@ -31,10 +31,13 @@ class Fit:
 class NestedLeastSquares:
     def __init__(self, dimension: int, models: tuple[int, ...], memory_rows: float,
                  rows_per_window: float, f_critical: float = 10.0, ridge: float = 1e-6,
-                 min_gain: float = 0.05, batch: int = 1):
+                 min_gain: float = 0.05, batch: int = 1, interleave: int = 0):
         """memory_rows: time constant of the forgetting, in rows (inf: none). rows_per_window:
-        how many consecutive rows share most of their data (overlapping windows), which the
-        covariance and the selection test must not count as independent."""
+        how many rows of one equation share most of their data (overlapping windows), which the
+        covariance and the selection test must not count as independent. interleave: rows come
+        in groups of this many equations (x and y), and the covariance tells the noise at the
+        windows' ends from the rest by differencing a row with the one `interleave` back
+        (_noise_variance); 0: all of the residual counts rows_per_window times."""
         if sorted(set(models)) != list(models) or models[-1] > dimension or models[0] < 1:
             raise ValueError(f"models must be increasing column counts up to {dimension}, got {models}")
         self.p = dimension
@@ -53,6 +56,19 @@ class NestedLeastSquares:
         self.count = 0.0
         self.fit: Fit | None = None        # the latest solve's, kept by queue()
         self._columns = 0                  # of the model chosen at the last solve
+        # The same sums over the differences of neighbouring rows (see _noise_variance).
+        self.interleave = interleave
+        self.da = [[0.0] * dimension for _ in range(dimension)]
+        self.db = [0.0] * dimension
+        self.dyy = 0.0
+        self.dcount = 0.0
+        self._previous: list = [None] * interleave   # (row, y) last added per equation
+        self._slot = 0
+
+    def gap(self) -> None:
+        """The rows that follow share no data with those before: no difference spans the gap."""
+        self._previous = [None] * self.interleave
+        self._slot = 0
 
     def queue(self, rows, ys) -> bool:
         """Hold rows until `batch` of them are in, then add them in one update and solve.
@@ -84,7 +100,21 @@ class NestedLeastSquares:
                 b[i] *= decay
             self.yy *= decay
             self.count *= decay
+            if self.interleave:
+                da = self.da
+                for i in range(p):
+                    row = da[i]
+                    for j in range(i, p):
+                        row[j] *= decay
+                    self.db[i] *= decay
+                self.dyy *= decay
+                self.dcount *= decay
         yy = count = 0.0
+        da, db = self.da, self.db
+        previous = self._previous
+        slot = self._slot
+        g = self.interleave
+        dyy = dcount = 0.0
         for r in range(k):
             w = lam ** (k - 1 - r) if lam < 1.0 else 1.0
             row = [float(v) for v in phi[r]]
@@ -97,8 +127,27 @@ class NestedLeastSquares:
                 b[i] += wi * yr
             yy += w * yr * yr
             count += w
+            if g == 0:
+                continue
+            last = previous[slot]
+            previous[slot] = (row, yr)
+            slot = slot + 1 if slot + 1 < g else 0
+            if last is not None:
+                drow = [row[i] - last[0][i] for i in range(p)]
+                dy = yr - last[1]
+                for i in range(p):
+                    wi = w * drow[i]
+                    di = da[i]
+                    for j in range(i, p):
+                        di[j] += wi * drow[j]
+                    db[i] += wi * dy
+                dyy += w * dy * dy
+                dcount += w
+        self._slot = slot
         self.yy += yy
         self.count += count
+        self.dyy += dyy
+        self.dcount += dcount
 
     def _factor(self, q: int):
         """Scale, normalized information (with the ridge) and its Cholesky factor for the
@@ -151,6 +200,32 @@ class NestedLeastSquares:
             quad += theta[i] * s
         return theta, max(0.0, self.yy - 2.0 * fit_b + quad)
 
+    def _noise_variance(self, q: int, theta, row_variance: float) -> float:
+        """The residual variance to scale the inverse information by, counting how it correlates.
+
+        A row's residual has two parts. Noise in the integrand (forces, torques) is shared by
+        the kappa overlapping windows a sample lies in, and counts kappa times. Noise at a
+        window's two ends (the measured velocities or rates) is a sample's own: the score it
+        adds, sum over rows of phi_t (e(t) - e(t-W)), is a sum of independent terms, and it
+        counts once. Counting all of it kappa times made the mass std 4-6 times too large
+        (median |error| / std 0.06-0.17 over the family). Neighbouring rows share all of the first
+        part but for 1/kappa of it and none of the second, so half the variance of their
+        difference is the second part's (and a little of the first: on the safe side)."""
+        kappa = self.kappa
+        if self.dcount <= 1.0 or kappa <= 1.0:
+            return kappa * row_variance
+        da, db = self.da, self.db
+        quad = lin = 0.0
+        for i in range(q):
+            lin += theta[i] * db[i]
+            row = da[i]
+            s = row[i] * theta[i]
+            for j in range(i + 1, q):
+                s += 2.0 * row[j] * theta[j]
+            quad += theta[i] * s
+        end_variance = min(row_variance, 0.5 * max(0.0, self.dyy - 2.0 * lin + quad) / self.dcount)
+        return end_variance + kappa * (row_variance - end_variance)
+
     def solve(self) -> Fit | None:
         """The smallest model the data do not reject in favour of a larger one; None before
         every column of the smallest model has been excited."""
@@ -194,7 +269,7 @@ class NestedLeastSquares:
         q, theta_q, rss = chosen
         self._columns = q
         dof = max(1.0, self.count - self.kappa * q)
-        c = self.kappa * rss / dof           # kappa sigma^2
+        c = self._noise_variance(q, theta_q, rss / dof)
         # (L L^T)^-1 = L^-T L^-1, L^-1 by forward substitution on the leading block.
         inv_l = [[0.0] * q for _ in range(q)]
         for col in range(q):

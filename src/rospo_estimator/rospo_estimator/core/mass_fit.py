@@ -23,16 +23,18 @@ class MassFit:
                  com_std_floor: float = 0.006):
         self.ts = sample_time
         self.com_std_floor = com_std_floor
-        # Two rows (x and y) per window.
+        # Two rows (x and y) per window. The rows that share a window's data are those of one
+        # axis: x's noise is not y's, so a window holds two independent equations.
         self.ls = NestedLeastSquares(3, MODELS[friction],
                                      memory_rows=2 * memory / (sample_time * stride),
-                                     rows_per_window=2 * window_samples / stride, f_critical=f_critical,
-                                     batch=2 * solve_every)
+                                     rows_per_window=window_samples / stride, f_critical=f_critical,
+                                     batch=2 * solve_every, interleave=2)
         self.window = WindowedIntegrals(6, window_samples, stride)
         self._last: tuple[float, float, float, float] | None = None
 
     def gap(self) -> None:
         self.window.reset()
+        self.ls.gap()
         self._last = None
 
     def step(self, velocity, force, samples: int = 1, com_std: float = 0.0) -> None:

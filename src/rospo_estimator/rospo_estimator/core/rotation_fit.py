@@ -22,6 +22,10 @@ class RotationFit:
     def __init__(self, sample_time: float, window_samples: int, stride: int, memory: float,
                  friction: str = "auto", solve_every: int = 5, f_critical: float = 10.0):
         self.ts = sample_time
+        # All of the residual counts a window's rows times (no interleave): J's and z_C's
+        # errors over the family are mostly the model's (friction, the consensus), not the
+        # rate's noise at the windows' ends; telling the two apart as the mass fit does made
+        # z_C's std too small (median |error| / std 0.76 -> 1.20, lab seeds 22000-22099).
         self.ls = NestedLeastSquares(5, MODELS[friction],
                                      memory_rows=memory / (sample_time * stride),
                                      rows_per_window=window_samples / stride, f_critical=f_critical,
@@ -32,6 +36,7 @@ class RotationFit:
 
     def gap(self) -> None:
         self.window.reset()
+        self.ls.gap()
         self._last = None
 
     def step(self, omega: float, frame, force, torque: float, samples: int = 1) -> None:
