@@ -210,3 +210,34 @@ def test_steady_holds_a_value_only_while_it_stays_within_its_tolerance():
     s.reset()
     assert not s.active and not s.update(13, (1.25,), 0.1)
     assert Steady(hold_ns=0).update(0, (0.0, 0.0), 0.0)
+
+
+@pytest.mark.parametrize("window, stride", [(7, 1), (12, 3), (10, 4), (3, 5)])
+def test_windowed_rows_are_differences_over_exactly_one_window(window, stride):
+    """Rows every `stride` samples, each the change of the point and the integrals over the last
+    `window` samples, also after a reset (a window never spans it); the window keeps only the
+    samples a row will start from."""
+    from rospo_estimator.core.windowed import WindowedIntegrals
+    rng = random.Random(window * 10 + stride)
+    win = WindowedIntegrals(2, window, stride)
+    points, sums, rows = [], [], 0
+    for k in range(120):
+        if k == 50:
+            win.reset()
+            points, sums = [], []
+        inc = (rng.random(), rng.random())
+        point = (rng.random(),)
+        total = [a + b for a, b in zip(sums[-1] if sums else win.sums, inc)]
+        points.append(point)
+        sums.append(total)
+        row = win.push(point, inc)
+        since = len(points) - 1 - window          # samples beyond the first whole window
+        if since >= 0 and since % stride == stride - 1:
+            rows += 1
+            assert row is not None
+            assert row[0] == pytest.approx((point[0] - points[-1 - window][0],))
+            assert row[1] == pytest.approx([a - b for a, b in zip(total, sums[-1 - window])])
+        else:
+            assert row is None
+        assert len(win._history) <= window // stride + 2
+    assert rows >= (50 - window) // stride + (70 - window) // stride - 2

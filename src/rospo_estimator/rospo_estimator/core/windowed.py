@@ -2,7 +2,9 @@
 
 Stages 9 and 11 are fitted in integral form: over a window [t-W, t], x(t) - x(t-W) against the
 integrals of the signals, so that no noisy derivative is ever taken. This keeps the running sums
-and the window's two ends; the fits say what the rows are made of.
+and, of the window's far ends, only the samples a row will start from: one in `stride` (a robot's
+state stays in the cache; a 16-robot ring in one process was a fifth slower per step than a
+4-robot one). The fits say what the rows are made of.
 """
 from collections import deque
 
@@ -12,24 +14,32 @@ class WindowedIntegrals:
         self.sums = [0.0] * size
         self.window = window_samples
         self.stride = max(1, stride)
-        self._history: deque = deque(maxlen=window_samples + 1)
+        self._history: deque = deque()     # (sample index, point, sums) where a row will start
+        self._index = 0                    # samples pushed since the last reset
         self._since_row = 0
 
     def reset(self) -> None:
         """A gap in the data: windows must not span it."""
         self._history.clear()
+        self._index = 0
         self._since_row = 0
 
     def push(self, point, increments) -> tuple | None:
         """Add one interval's integrals; `point` is the state at its end. Every `stride` samples,
-        once a whole window is held, returns (point - point W ago, integrals over the window)."""
+        once a whole window is held, returns (point - point W ago, integrals over the window).
+        Rows end at samples W + stride - 1 + j stride after a reset, so they start at
+        stride - 1 + j stride: only those samples are kept."""
         sums = self.sums = [s + d for s, d in zip(self.sums, increments)]
-        self._history.append((point, sums))
-        if len(self._history) <= self.window:
+        index = self._index
+        self._index = index + 1
+        stride = self.stride
+        if index % stride == stride - 1:
+            self._history.append((point, sums))
+        if index < self.window:
             return None
         self._since_row += 1
-        if self._since_row < self.stride:
+        if self._since_row < stride:
             return None
         self._since_row = 0
-        old_point, old_sums = self._history[0]
+        old_point, old_sums = self._history.popleft()      # sample index - W
         return (tuple(a - b for a, b in zip(point, old_point)), [a - b for a, b in zip(sums, old_sums)])
