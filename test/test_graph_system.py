@@ -40,7 +40,7 @@ def test_lockstep_playback_equals_the_in_process_network_to_the_last_bit(tmp_pat
     # A params file with one non-default value: the agents must read it, or nothing matches.
     params = tmp_path / "estimator.yaml"
     params.write_text(ROOT.joinpath("src/rospo_bringup/config/estimator.yaml").read_text()
-                      .replace("consensus_order: 3", "consensus_order: 2"))
+                      .replace("consensus_order: 0 ", "consensus_order: 2 "))
     run = rospo("play", bag, "--platform", platform, "--graph", graph, "--out", tmp_path / "run", "--lockstep",
                 "--no-plots", "--params", params)
     assert run.returncode == 0, run.stderr[-3000:] + run.stdout[-2000:]

@@ -9,7 +9,7 @@
     length_settle_tol: 0.002
     length_settle_time: 5.0
     rotate_centroid: true
-    consensus_order: 3
+    consensus_order: 0          # 0: by the rate, 4 stages below 75 samples/s, 3 from there
     agreement: true
     rotation_friction: "auto"
     mass_friction: "auto"

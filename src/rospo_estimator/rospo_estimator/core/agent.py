@@ -80,7 +80,7 @@ class AgentEstimator:
                                        p.length_settle_tol, p.samples(p.length_settle_time))
                       for j in neighbors}
         self.centroid = CentroidConsensus(p.sample_time, p.rotate_centroid)
-        self.consensus = AverageConsensus(_CHANNELS, p.consensus_order)
+        self.consensus = AverageConsensus(_CHANNELS, p.consensus_stages)
         stride = p.samples(p.fit_row_period)
         solve_every = max(1, int(round(p.fit_solve_period / p.fit_row_period)))
         self._fit_args = (p.sample_time, p.samples(p.rotation_window), stride, p.rotation_memory,

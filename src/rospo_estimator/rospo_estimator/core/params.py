@@ -28,8 +28,9 @@ class EstimatorParams:
     length_settle_time: float = 5.0
     # Stage 5: turn the consensus state by omega * Ts every sample, so it does not lag the rotation.
     rotate_centroid: bool = True
-    # Stages 7-8: stages of the cascaded dynamic average consensus (1 = the thesis' algorithm).
-    consensus_order: int = 3
+    # Stages 7-8: stages of the cascaded dynamic average consensus (1 = the thesis' algorithm);
+    # 0 chooses by the rate (consensus_stages): 4 below 75 samples/s, 3 from there.
+    consensus_order: int = 0
     # Scales every robot's consensus corrections (set it alike at every robot, so that the sums
     # stay exact). Each edge already scales its own by its measured lag L, the older end's, by
     # min(1, 0.6 pi / (2 L - 1)) (0.63 at 2 samples, 0.38 at 3, 0.27 at 4): without it, messages
@@ -107,6 +108,8 @@ class EstimatorParams:
                      "publish_steady_com", "publish_std_share"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be positive, got {getattr(self, name)}")
+        if self.consensus_order < 0:
+            raise ValueError(f"consensus_order must be at least 0 (0: by the rate), got {self.consensus_order}")
         if not 0.0 < self.consensus_gain <= 1.0:
             raise ValueError(f"consensus_gain must be in (0, 1], got {self.consensus_gain}")
         for name in ("converged_hold", "publish_hold"):
@@ -116,6 +119,18 @@ class EstimatorParams:
             raise ValueError(f"fit_input_delay must be at least 0, got {self.fit_input_delay}")
         if not 0.0 < self.direction_gain <= 1.0:
             raise ValueError(f"direction_gain must be in (0, 1], got {self.direction_gain}")
+
+    @property
+    def consensus_stages(self) -> int:
+        """The consensus order in use. Its tracking error is of the order of the order-th
+        difference of the totals from one sample to the next, which grows as the rate falls:
+        at 50 Hz, 9-12 robots fitted J 4-5 % off with three stages (the true totals: 0.1 %).
+        Four there took the noise-free runs all in target from 70 to 74 of 84 (seeds 21000-21199
+        and 24000-24199 at 50 Hz; lab 73 to 76); at 100 Hz they changed nothing, and five
+        published more values beyond the targets."""
+        if self.consensus_order:
+            return self.consensus_order
+        return 4 if self.sample_time > 1.0 / 75.0 else 3
 
     def samples(self, seconds: float) -> int:
         return max(1, int(round(seconds / self.sample_time)))
