@@ -91,40 +91,24 @@ class NestedLeastSquares:
         p = self.p
         a, b = self.a, self.b
         lam = self.forget
+        g = self.interleave
         if lam < 1.0:
             decay = lam ** k
-            for i in range(p):
-                row = a[i]
-                for j in range(i, p):
-                    row[j] *= decay
-                b[i] *= decay
+            _scale(a, b, decay)
             self.yy *= decay
             self.count *= decay
-            if self.interleave:
-                da = self.da
-                for i in range(p):
-                    row = da[i]
-                    for j in range(i, p):
-                        row[j] *= decay
-                    self.db[i] *= decay
+            if g:
+                _scale(self.da, self.db, decay)
                 self.dyy *= decay
                 self.dcount *= decay
-        yy = count = 0.0
-        da, db = self.da, self.db
+        yy = count = dyy = dcount = 0.0
         previous = self._previous
         slot = self._slot
-        g = self.interleave
-        dyy = dcount = 0.0
         for r in range(k):
             w = lam ** (k - 1 - r) if lam < 1.0 else 1.0
             row = [float(v) for v in phi[r]]
             yr = float(y[r])
-            for i in range(p):
-                wi = w * row[i]
-                ai = a[i]
-                for j in range(i, p):
-                    ai[j] += wi * row[j]
-                b[i] += wi * yr
+            _accumulate(a, b, row, yr, w)
             yy += w * yr * yr
             count += w
             if g == 0:
@@ -133,14 +117,8 @@ class NestedLeastSquares:
             previous[slot] = (row, yr)
             slot = slot + 1 if slot + 1 < g else 0
             if last is not None:
-                drow = [row[i] - last[0][i] for i in range(p)]
                 dy = yr - last[1]
-                for i in range(p):
-                    wi = w * drow[i]
-                    di = da[i]
-                    for j in range(i, p):
-                        di[j] += wi * drow[j]
-                    db[i] += wi * dy
+                _accumulate(self.da, self.db, [row[i] - last[0][i] for i in range(p)], dy, w)
                 dyy += w * dy * dy
                 dcount += w
         self._slot = slot
@@ -306,3 +284,24 @@ class NestedLeastSquares:
         theta_full = tuple(theta_q) + (0.0,) * (p - q)
         excitation = float(np.linalg.eigvalsh(np.array([row[:q] for row in norm[:q]]))[0])
         return Fit(theta_full, tuple(map(tuple, cov)), q, excitation, math.sqrt(rss / max(self.count, 1.0)), self.count)
+
+
+def _scale(a: list, b: list, factor: float) -> None:
+    """Forgetting: an information matrix (upper triangle) and its right-hand side, scaled."""
+    p = len(b)
+    for i in range(p):
+        row = a[i]
+        for j in range(i, p):
+            row[j] *= factor
+        b[i] *= factor
+
+
+def _accumulate(a: list, b: list, row: list, y: float, w: float) -> None:
+    """One row of weight w into an information matrix (upper triangle) and its right-hand side."""
+    p = len(b)
+    for i in range(p):
+        wi = w * row[i]
+        ai = a[i]
+        for j in range(i, p):
+            ai[j] += wi * row[j]
+        b[i] += wi * y
