@@ -166,17 +166,7 @@ class NestedLeastSquares:
                 s -= chol[t][i] * x[t]
             x[i] = s / chol[i][i]
         theta = [x[i] / scale[i] for i in range(q)]
-        a, b = self.a, self.b
-        fit_b = 0.0
-        quad = 0.0
-        for i in range(q):
-            fit_b += theta[i] * b[i]
-            row = a[i]
-            s = row[i] * theta[i]
-            for j in range(i + 1, q):
-                s += 2.0 * row[j] * theta[j]
-            quad += theta[i] * s
-        return theta, max(0.0, self.yy - 2.0 * fit_b + quad)
+        return theta, _residual_sum(self.a, self.b, self.yy, theta, q)
 
     def _noise_variance(self, q: int, theta, row_variance: float) -> float:
         """The residual variance to scale the inverse information by, counting how it correlates.
@@ -192,16 +182,7 @@ class NestedLeastSquares:
         kappa = self.kappa
         if self.dcount <= 1.0 or kappa <= 1.0:
             return kappa * row_variance
-        da, db = self.da, self.db
-        quad = lin = 0.0
-        for i in range(q):
-            lin += theta[i] * db[i]
-            row = da[i]
-            s = row[i] * theta[i]
-            for j in range(i + 1, q):
-                s += 2.0 * row[j] * theta[j]
-            quad += theta[i] * s
-        end_variance = min(row_variance, 0.5 * max(0.0, self.dyy - 2.0 * lin + quad) / self.dcount)
+        end_variance = min(row_variance, 0.5 * _residual_sum(self.da, self.db, self.dyy, theta, q) / self.dcount)
         return end_variance + kappa * (row_variance - end_variance)
 
     def solve(self) -> Fit | None:
@@ -305,3 +286,16 @@ def _accumulate(a: list, b: list, row: list, y: float, w: float) -> None:
         for j in range(i, p):
             ai[j] += wi * row[j]
         b[i] += wi * y
+
+
+def _residual_sum(a: list, b: list, yy: float, theta, q: int) -> float:
+    """sum (y - phi theta)^2 = yy - 2 theta.b + theta^T A theta over the first q columns, at least 0."""
+    lin = quad = 0.0
+    for i in range(q):
+        lin += theta[i] * b[i]
+        row = a[i]
+        s = row[i] * theta[i]
+        for j in range(i + 1, q):
+            s += 2.0 * row[j] * theta[j]
+        quad += theta[i] * s
+    return max(0.0, yy - 2.0 * lin + quad)

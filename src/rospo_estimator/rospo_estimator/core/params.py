@@ -126,8 +126,8 @@ class EstimatorParams:
         difference of the totals from one sample to the next, which grows as the rate falls:
         at 50 Hz, 9-12 robots fitted J 4-5 % off with three stages (the true totals: 0.1 %).
         Four there took the noise-free runs all in target from 70 to 74 of 84 (seeds 21000-21199
-        and 24000-24199 at 50 Hz; lab 73 to 76); at 100 Hz they changed nothing, and five
-        published more values beyond the targets."""
+        and 24000-24199 at 50 Hz; lab 73 to 76); five there published more values beyond the
+        targets, and at 100 Hz four changed nothing."""
         if self.consensus_order:
             return self.consensus_order
         return 4 if self.sample_time > 1.0 / 75.0 else 3
