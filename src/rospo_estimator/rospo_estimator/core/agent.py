@@ -325,8 +325,9 @@ class AgentEstimator:
         self._converged_age = self._converged_age + 1 if converged & _DYNAMICS == _DYNAMICS else 0
         age = self._converged_age
         for _, m in live:
-            if m.converged_age + 1 < age:
-                age = m.converged_age + 1
+            theirs = m.converged_age + self._samples_since(m, stamp)
+            if theirs < age:
+                age = theirs
         self.converged_age = age
         own = self._own
         v_c = self._com_velocity(omega, z_i, z_c, measurement.velocity)
@@ -649,14 +650,22 @@ class AgentEstimator:
                         or any(self._edge_lag(m) * p.sample_time > _MAX_LAG for _, m in live)
                         or (bool(self.departed) and self._team_incomplete()))
             self._own_age = 0 if degraded else self._own_age + 1
-            # Each neighbour still heard from, by its newest message: a late one only makes the
-            # count smaller.
+            # Each neighbour still heard from, by its newest message, aged by the samples since
+            # it was sent: counting one sample per message, as in lockstep, made the count grow
+            # by 1 per lag when messages came late (at 200 Hz 100 ms late, the fits waited 50 s
+            # instead of 2).
             age = self._own_age
             for _, m in live:
-                if m.team_age + 1 < age:
-                    age = m.team_age + 1
+                theirs = m.team_age + self._samples_since(m, stamp)
+                if theirs < age:
+                    age = theirs
             self.team_age = age
         return True
+
+    def _samples_since(self, message: ExchangeMessage, stamp: int) -> int:
+        """Sample times from a neighbour's message to our sample `stamp`: 1 in lockstep, where
+        its message of sample k-1 meets our sample k; never less (a neighbour ahead of us)."""
+        return max(1, (stamp - message.stamp_ns + self.ts_ns // 2) // self.ts_ns)
 
     def _track_departed(self, stamp: int, omega: float, z_i) -> None:
         """Robots gone: a neighbour silent beyond neighbor_timeout (its z is ours less our edge
