@@ -11,6 +11,7 @@
     rotate_centroid: true
     consensus_order: 0          # 0: by the rate, 4 stages below 75 samples/s, 3 from there
     agreement: true
+    pool_rotation: true         # stage 9 on the team's mean normal equations (set alike everywhere)
     rotation_friction: "auto"
     mass_friction: "auto"
     rotation_window: 1.5

@@ -61,6 +61,48 @@ def test_rotation_fit_finds_friction_only_where_there_is_some():
     assert abs(plain.inertia / J - 1) > 5 * abs(fit.inertia / J - 1)
 
 
+def test_the_teams_mean_normal_equations_cancel_errors_that_sum_to_zero():
+    """Two robots whose body frames differ (0.7 and -1.9 rad from the load's) and whose net
+    force and torque err by opposite amounts, as two robots' consensus totals do (the errors
+    sum to zero over the team). Fitted alone each is off; solving the mean of their normal
+    equations, turned into one frame (pool_rotation), each gets the load back: the torque's
+    errors cancel exactly, the force's (in the regressors) to first order."""
+    data = rotating_load(120)
+    offsets = (0.7, -1.9)
+    own, pooled = [], []
+    for sign, offset in zip((1.0, -1.0), offsets):
+        alone = RotationFit(TS, 150, 2, math.inf)
+        team = RotationFit(TS, 150, 2, math.inf, pooled=True)
+        prev = data[0]
+        for k, (omega, frame, f, eta) in enumerate(data):
+            t = k * TS
+            c, s_ = math.cos(offset), math.sin(offset)
+            turned = (c * frame[0] - s_ * frame[1], s_ * frame[0] + c * frame[1])
+            e = sign * 0.1
+            force = (prev[2][0] + e * math.sin(1.1 * t), prev[2][1] + e * math.cos(0.8 * t))
+            torque = prev[3] + sign * 0.06 * math.sin(1.3 * t + 0.4)
+            for fit in (alone, team):
+                fit.step(omega, turned, force, torque)
+            prev = (omega, frame, f, eta)
+        own.append((alone, turned))
+        pooled.append((team, turned, (math.cos(offset), math.sin(offset))))
+    sums = [team.team_sums(turn) for team, _, turn in pooled]
+    mean = [(x + y) / 2 for x, y in zip(*sums)]
+    truth = _world_com(data[-1][1])
+    for (team, frame, turn), (alone, _) in zip(pooled, own):
+        team.solve_team(mean, turn)
+        assert team.inertia == pytest.approx(J, rel=5e-4)
+        assert math.dist(team.com_offset(frame), truth) < 2e-4
+        assert abs(alone.inertia / J - 1) > 5 * abs(team.inertia / J - 1)
+        assert math.dist(alone.com_offset(frame), truth) > 3 * math.dist(team.com_offset(frame), truth)
+
+
+def _world_com(load_frame):
+    """z_C in the world for the load's frame: C turned by its yaw."""
+    c, s = load_frame
+    return (c * C[0] - s * C[1], s * C[0] + c * C[1])
+
+
 def test_rotation_uncertainty_covers_the_error_under_noise():
     """Over seeds, the published one-sigma band holds the truth about as often as it should."""
     inside = 0

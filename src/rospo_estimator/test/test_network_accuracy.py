@@ -196,18 +196,37 @@ def test_long_and_jittered_delays_keep_the_centroid_and_the_fits():
         assert shown > 0.3 * len(results), (a, shown)
 
 
-def test_a_delay_of_100_ms_keeps_the_kinematics_and_holds_the_fits():
+def test_a_delay_of_100_ms_keeps_the_kinematics_and_the_fits():
     """Messages 9-11 samples late (100 ms at 100 Hz). z_i and the rate hold (before, z_i was
     3 cm off and never settled: each edge vector was turned by one sample where it was ten
     old, and the network mean of the centroid states, tracked by a consensus slowed for the
-    lag, was 2 cm off). The force and torque totals, tracked by that slowed consensus, are too
-    loose for the fits (z_C came out 1.5-2.3 cm off): beyond 80 ms of lag the team's fits
-    hold, and nothing is published rather than that."""
+    lag, was 2 cm off). The force and torque totals, tracked by that slowed consensus, are
+    each robot's a few per cent off: fitted alone, z_C came out 1.5-2.3 cm off, and the fits
+    were held. Stage 9 on the team's mean normal equations (pool_rotation) cancels those
+    errors to first order: m, J and z_C are published for most of the last third, m within
+    1 %, J 1.5 % and z_C a third of |z_C| (zero fails), and nothing beyond the lab targets."""
     traj, results, metrics = _live_noisy(max_delay=11, min_delay=9)
     for a, m in metrics.items():
         assert m["z_i"]["rms_error_last_third"] < 0.01, (a, m["z_i"])
         assert m["omega"]["rms_error_last_third"] < 0.05, (a, m["omega"])
         assert m["z_i"]["valid_fraction_last_third"] > 0.95, (a, m["z_i"])
+        assert m["mass"]["rms_error_last_third"] < 0.01, (a, m["mass"])
+        assert m["inertia"]["rms_error_last_third"] < 0.015, (a, m["inertia"])
+        assert m["z_c"]["rms_error_last_third"] < com_offset("rospo_noisy") / 3, (a, m["z_c"])
+        for q in ("mass", "inertia", "z_c"):
+            assert m[q]["valid_fraction_last_third"] > 0.8, (a, q, m[q])
+    for a, (mass, inertia, com, shown) in _published_errors(results, traj).items():
+        assert mass < 0.05 and inertia < 0.05 and com < 0.02, (a, mass, inertia, com)
+
+
+def test_a_delay_of_100_ms_with_each_robot_fitting_alone_holds_the_fits():
+    """The same, without pool_rotation: each robot's own fit would publish z_C 2.5 cm off, so
+    beyond 80 ms of lag the team's fits hold, and nothing is published rather than that."""
+    from rospo_estimator.core.network import LiveNetwork
+    traj = simulated("rospo_noisy")
+    graph = Graph.build(range(1, 5), traj.scenario.edges)
+    params = EstimatorParams(num_agents=4, pool_rotation=False)
+    results = LiveNetwork(graph, params, seed=7, max_delay=11, min_delay=9).run(agent_samples(traj))
     for a, (mass, inertia, com, shown) in _published_errors(results, traj).items():
         assert mass == inertia == com == shown == 0, (a, mass, inertia, com, shown)
 

@@ -25,7 +25,7 @@ from rospo_estimator.core.messages import (CONVERGED_INERTIA, CONVERGED_MASS, CO
 from rospo_estimator.core.params import EstimatorParams
 from rospo_estimator.core.planar import rotate, velocity_at
 from rospo_estimator.core.rate_prediction import RatePrediction
-from rospo_estimator.core.rotation_fit import RotationFit
+from rospo_estimator.core.rotation_fit import MODELS as ROTATION_MODELS, RotationFit
 from rospo_estimator.core.steady import Steady
 
 NAN2 = (NAN, NAN)
@@ -45,6 +45,9 @@ _CENTROID = ("z_x", "z_y", "members", "leader")
 _DYNAMICS = CONVERGED_MASS | CONVERGED_INERTIA | CONVERGED_Z_C
 _CHANNELS = 3 + len(_AGREED) + len(_CENTROID) + 1
 _CENTROID_AT = 3 + len(_AGREED)
+# With pool_rotation, single-stage channels after those: stage 9's normal equations in the team
+# frame and each model's own residual (15 + 5 + 2 + up to 3, NestedLeastSquares.sums), and 1 for
+# a robot that has rows in them, so that the mean over the robots with rows is known.
 # The agreement average weighs each robot's value by its precision, (publish bound / relative
 # std)^2: 1 for a value just good enough to publish, at most this. On slow graphs (stars, long
 # paths) the robots far from the middle see the net wrench late and fit poorly; the team's
@@ -57,7 +60,8 @@ _MAX_WEIGHT = 1e6
 _MEAN_TIME = 0.5
 _LAG_WINDOW = 2.0      # s of a neighbour's arrivals whose lag the consensus gain is set for
 _FRESH_SAMPLES = 3     # a neighbour's z is taken while its edge's newest pair is this recent
-_MAX_LAG = 0.08        # s: a pairing lag beyond this holds the team's fits
+_MAX_LAG = 0.08        # s: a pairing lag beyond this holds the team's fits ...
+_MAX_LAG_POOLED = 0.15  # ... with pool_rotation
 _LOSS_TIME = 2.0       # s over which the fraction of input samples lost is averaged ...
 _MAX_LOSS = 0.15       # ... and above which this robot holds the team's fits
 
@@ -74,17 +78,22 @@ class AgentEstimator:
         self.params = p = params
         self.ts_ns = int(round(p.sample_time * 1e9))
         self._fit_delay = p.samples(p.fit_delay)     # in samples: checked at every sample
+        self._max_lag = _MAX_LAG_POOLED if p.pool_rotation else _MAX_LAG
+        self._pool_every = max(1, p.samples(p.fit_solve_period))
         self.timeout_ns = int(round(p.neighbor_timeout * 1e9))
         self.edges = {j: EdgeEstimator(p.sample_time, p.direction_threshold, p.direction_gain,
                                        p.samples(p.length_window), p.length_limit,
                                        p.length_settle_tol, p.samples(p.length_settle_time))
                       for j in neighbors}
         self.centroid = CentroidConsensus(p.sample_time, p.rotate_centroid)
-        self.consensus = AverageConsensus(_CHANNELS, p.consensus_stages)
+        pool = 15 + 5 + 2 + len(ROTATION_MODELS[p.rotation_friction]) + 1 if p.pool_rotation else 0
+        self.consensus = AverageConsensus(_CHANNELS, p.consensus_stages, pool)
+        self._pool_reference = [0.0] * pool        # own sums, team frame
+        self._pool_mean: list[float] = []          # the team's mean of them, this sample
         stride = p.samples(p.fit_row_period)
         solve_every = max(1, int(round(p.fit_solve_period / p.fit_row_period)))
         self._fit_args = (p.sample_time, p.samples(p.rotation_window), stride, p.rotation_memory,
-                          p.rotation_friction, solve_every, p.friction_f_critical)
+                          p.rotation_friction, solve_every, p.friction_f_critical, p.pool_rotation)
         self.rotation: RotationFit | None = None
         self.mass = MassFit(p.sample_time, p.samples(p.mass_window), stride, p.mass_memory, p.mass_friction,
                             solve_every, p.friction_f_critical, p.mass_row_com_std)
@@ -171,6 +180,7 @@ class AgentEstimator:
                 if msg is None or msg is previous:
                     continue
                 if (j not in self.edges or msg.agent_id != j or msg.problem() is not None
+                        or len(msg.flow) != len(self.consensus.flow)       # another consensus_order, pool_rotation
                         or (previous is not None and msg.stamp_ns < previous.stamp_ns)):
                     self.rejected_messages += 1
                     continue
@@ -535,8 +545,11 @@ class AgentEstimator:
                     self._kept_fed.add(j)
         team_state = rotate((sx, sy), -self.team_angle)
         leads = 1.0 if self._leader == self.agent_id else 0.0
-        mean = self.consensus.step([fx, fy, torque_term, *self._raw, *team_state, members, leads, z_norm2], flows,
-                                   self._gap)
+        mean = self.consensus.step([fx, fy, torque_term, *self._raw, *team_state, members, leads, z_norm2,
+                                    *self._pool_reference], flows, self._gap)
+        if self._pool_reference:
+            self._pool_mean = mean[_CHANNELS:]
+            mean = mean[:_CHANNELS]
         members = mean[_CENTROID_AT + 2]
         self._members = members if members > 0.5 else 1.0
         self._leader_share = mean[_CENTROID_AT + 3]
@@ -633,9 +646,12 @@ class AgentEstimator:
             # rows; they hold their values (a load's constants) until it speaks again.
             # So is a robot that loses more than _MAX_LOSS of its inputs: the fits bridge the gaps,
             # but so many leave the consensus and the frame too far behind (J 6 % off at 20 %).
-            # And so is one whose messages come (or whose neighbours' come) more than _MAX_LAG
+            # And so is one whose messages come (or whose neighbours' come) more than _max_lag
             # late: the consensus, its gain scaled down for the lag, then tracks the turning
-            # force and torque too loosely for the fits (z_C 15-23 mm off at 100-110 ms).
+            # force and torque too loosely for the fits. Each robot's own fit had z_C 15-23 mm
+            # off at 100-110 ms (the bound was 80 ms then); the team's pooled fit (pool_rotation)
+            # 1-2 mm, with a std that the consensus error makes 5 times too large. At 150 ms
+            # that std keeps everything unpublished, so the fits hold from there.
             # A gone neighbour whose inputs a survivor feeds (_custody) is no longer missing.
             for _, m in live:
                 if m.kept_ids:
@@ -647,7 +663,7 @@ class AgentEstimator:
                 silent = sum(1 for j in self.neighbors if j not in heard
                              and not (j in self._kept_known and (j not in self._keeping or j in self._kept_fed)))
             degraded = (silent > 0 or self._loss_rate > _MAX_LOSS
-                        or any(self._edge_lag(m) * p.sample_time > _MAX_LAG for _, m in live)
+                        or any(self._edge_lag(m) * p.sample_time > self._max_lag for _, m in live)
                         or (bool(self.departed) and self._team_incomplete()))
             self._own_age = 0 if degraded else self._own_age + 1
             # Each neighbour still heard from, by its newest message, aged by the samples since
@@ -795,11 +811,16 @@ class AgentEstimator:
         rot = self.rotation
         own = self._own
         if rot is not None:
+            if rot.pooled and (rot.added or self.sample % self._pool_every == 0):
+                self._export_pool(rot, frame)
             if paused or self._gap > _BRIDGE_SAMPLES:
                 rot.gap()
             else:
                 held_force, held_torque = self._wrench_history[0]
                 rot.step(omega, frame, held_force, held_torque, self._gap)
+                if rot.added and rot.pooled:
+                    self._export_pool(rot, frame)
+                    self._solve_pooled(rot, frame)
                 if rot.fit is not own.rotation_fit:
                     own.refresh_rotation(rot, p)
                     self._share(own)
@@ -820,6 +841,26 @@ class AgentEstimator:
             own.refresh_mass(self.mass, p)
             self._share(own)
         return z_c
+
+    def _export_pool(self, rot: RotationFit, frame) -> None:
+        """Our own sums, turned into the team frame, for the next consensus steps (pool_rotation):
+        anew with every batch of rows, and every fit_solve_period while the fits pause, so that
+        they follow the team angle (a restart turns it: sums left in the old frame turned the
+        team's z_C by 117 degrees when the fits went on)."""
+        turn = rotate(frame, -self.team_angle)       # the team frame to our body frame
+        reference = rot.team_sums(turn)
+        reference.append(1.0)
+        self._pool_reference = reference
+
+    def _solve_pooled(self, rot: RotationFit, frame) -> None:
+        """Stage 9 on the team's mean sums (pool_rotation), turned from the team frame into our
+        body frame."""
+        rot.added = False
+        turn = rotate(frame, -self.team_angle)
+        mean = self._pool_mean
+        having = mean[-1] if mean else 0.0
+        if having > 0.5 / self.params.num_agents:
+            rot.solve_team([v / having for v in mean[:-1]], turn)
 
     def _com_score(self, std: float, age: int) -> float:
         """A held z_C's std counted larger with age: doubled after com_hold_time."""
@@ -912,8 +953,11 @@ class AgentEstimator:
             bound = self.params.publish_relative_std
             # A transient of the average (a robot's weight changing at once) can give a value
             # that is not physical (a std not above 0 too), or one less sure than the publishing bound:
-            # then our own.
-            if aw > floor and aj > 0.0 and 0.0 < ajs <= bound * aj:
+            # then our own. With pool_rotation our own J is already the team's, and the average
+            # only adds its transients: with messages 100 ms late it swung by 3 % about a
+            # pooled J that held within 0.2 %.
+            if (aw > floor and aj > 0.0 and 0.0 < ajs <= bound * aj
+                    and not (self._pool_reference and own.rotation_ok)):
                 inertia, inertia_std = aj / aw, ajs / aw
             if amw > floor and am > 0.0 and 0.0 < ams <= bound * am:
                 mass, mass_std = am / amw, ams / amw

@@ -15,20 +15,25 @@ message only delays its share. Taking both sums at the same sample matters: mixi
 X_i(k-1) would be off by W_ij x_j, a third of the mean, at every step the timing stays skewed.
 For the same reason a robot whose input samples were lost adds its output once for each sample
 time it missed (held): its sums stay sums over sample times, comparable with its neighbours'.
+
+`single` more channels, after the cascaded ones, have one stage only: for references that
+change slowly (the fits' normal equations, which pool_rotation averages), where one stage
+tracks well and more would only cost bytes.
 """
 
 
 class AverageConsensus:
-    def __init__(self, dimension: int, order: int = 1):
+    def __init__(self, dimension: int, order: int = 1, single: int = 0):
         if order < 1:
             raise ValueError(f"consensus order must be at least 1, got {order}")
         self.dimension = dimension
         self.order = order
-        self.value = [0.0] * dimension            # output of the last stage: the estimated mean
-        self.flow = [0.0] * (dimension * order)   # running sums of every stage, sent to neighbours
+        self.single = single
+        self.value = [0.0] * (dimension + single)           # the estimated means: the last stage's
+        self.flow = [0.0] * (dimension * order + single)    # running sums of every stage, sent to neighbours
 
     def step(self, reference: list[float], neighbor_flows, samples: int = 1) -> list[float]:
-        """reference: r_i(k); neighbor_flows: per live neighbour (W_ij, X_j, X_i) with both sums
+        """reference: r_i(k), the cascaded channels' then the single ones; neighbor_flows: per live neighbour (W_ij, X_j, X_i) with both sums
         of the same sample, or (W_ij, X_j) to pair X_j with this robot's latest sums; `samples`
         sample times since the last step (more where input samples were lost)."""
         dim = self.dimension
@@ -57,6 +62,13 @@ class AverageConsensus:
                     value[d] = x
                     append(own[c] + x)
                     c += 1
+        for d in range(dim, dim + self.single):
+            x = value[d]
+            for weight, theirs, mine in pairs:
+                x += weight * (theirs[c] - mine[c])
+            value[d] = x
+            append(own[c] + x)
+            c += 1
         if samples != 1:
             x = flow
             flow = [o + samples * (f - o) for o, f in zip(own, x)]

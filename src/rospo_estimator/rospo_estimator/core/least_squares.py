@@ -70,9 +70,10 @@ class NestedLeastSquares:
         self._previous = [None] * self.interleave
         self._slot = 0
 
-    def queue(self, rows, ys) -> bool:
-        """Hold rows until `batch` of them are in, then add them in one update and solve.
-        True after a solve: `fit` is then the new Fit (None if nothing is identified yet)."""
+    def queue(self, rows, ys, solve: bool = True) -> bool:
+        """Hold rows until `batch` of them are in, then add them in one update and solve (unless
+        not `solve`: the caller solves sums of its own). True once a batch is added: `fit` is
+        then the new Fit (None if nothing is identified yet)."""
         self._pending_phi.extend(rows)
         self._pending_y.extend(ys)
         if len(self._pending_y) < self.batch:
@@ -80,8 +81,35 @@ class NestedLeastSquares:
         self.add(self._pending_phi, self._pending_y)
         self._pending_phi.clear()
         self._pending_y.clear()
-        self.fit = self.solve()
+        if solve:
+            self.fit = self.solve()
         return True
+
+    def sums(self) -> list[float]:
+        """The information matrix (upper triangle, by rows), the right-hand side, sum y^2, the
+        row count, and the residual sum of each model fitted to these rows alone (yy where
+        the rows do not identify it yet), flat: what solve(sums) takes."""
+        p = self.p
+        flat = [self.a[i][j] for i in range(p) for j in range(i, p)]
+        flat.extend(self.b)
+        flat.append(self.yy)
+        flat.append(self.count)
+        usable, scale, _, chol = self._factor(self.models[-1], self.a)
+        forward = self._forward(usable, scale, chol, self.b)
+        for q in self.models:
+            flat.append(self._theta(q, scale, chol, forward, self.a, self.b, self.yy)[1] if q <= usable else self.yy)
+        return flat
+
+    def _forward(self, usable: int, scale, chol, b) -> list[float]:
+        """L y = b / scale: its leading entries serve every model."""
+        forward: list[float] = []
+        for i in range(usable):
+            s = b[i] / scale[i]
+            ci = chol[i]
+            for t in range(i):
+                s -= ci[t] * forward[t]
+            forward.append(s / ci[i])
+        return forward
 
     def add(self, phi, y) -> None:
         """Rows phi (k rows of p) and observations y (k), oldest first."""
@@ -127,10 +155,9 @@ class NestedLeastSquares:
         self.dyy += dyy
         self.dcount += dcount
 
-    def _factor(self, q: int):
+    def _factor(self, q: int, a: list):
         """Scale, normalized information (with the ridge) and its Cholesky factor for the
         largest leading block of at most q columns that can be factored; its size first."""
-        a = self.a
         scale = []
         for i in range(q):
             d = a[i][i]
@@ -157,7 +184,7 @@ class NestedLeastSquares:
                     ci[j] = s / cj[j]
         return q, scale, norm, chol
 
-    def _theta(self, q: int, scale, chol, forward) -> tuple[list[float], float]:
+    def _theta(self, q: int, scale, chol, forward, a: list, b: list, yy: float) -> tuple[list[float], float]:
         """Model q's coefficients (back substitution on the leading block) and residual sum."""
         x = [0.0] * q
         for i in range(q - 1, -1, -1):
@@ -166,9 +193,9 @@ class NestedLeastSquares:
                 s -= chol[t][i] * x[t]
             x[i] = s / chol[i][i]
         theta = [x[i] / scale[i] for i in range(q)]
-        return theta, _residual_sum(self.a, self.b, self.yy, theta, q)
+        return theta, _residual_sum(a, b, yy, theta, q)
 
-    def _noise_variance(self, q: int, theta, row_variance: float) -> float:
+    def _noise_variance(self, q: int, theta, row_variance: float, own: bool) -> float:
         """The residual variance to scale the inverse information by, counting how it correlates.
 
         A row's residual has two parts. Noise in the integrand (forces, torques) is shared by
@@ -180,29 +207,45 @@ class NestedLeastSquares:
         part but for 1/kappa of it and none of the second, so half the variance of their
         difference is the second part's (and a little of the first: on the safe side)."""
         kappa = self.kappa
-        if self.dcount <= 1.0 or kappa <= 1.0:
+        if not own or self.dcount <= 1.0 or kappa <= 1.0:
             return kappa * row_variance
         end_variance = min(row_variance, 0.5 * _residual_sum(self.da, self.db, self.dyy, theta, q) / self.dcount)
         return end_variance + kappa * (row_variance - end_variance)
 
-    def solve(self) -> Fit | None:
+    def solve(self, sums: list[float] | None = None) -> Fit | None:
         """The smallest model the data do not reject in favour of a larger one; None before
-        every column of the smallest model has been excited."""
-        usable, scale, norm, chol = self._factor(self.models[-1])
-        forward: list[float] = []
-        for i in range(usable):            # L y = b / scale: its leading entries serve every model
-            s = self.b[i] / scale[i]
-            ci = chol[i]
-            for t in range(i):
-                s -= ci[t] * forward[t]
-            forward.append(s / ci[i])
-        independent = self.count / self.kappa
+        every column of the smallest model has been excited. Of this fit's own rows, or of
+        `sums` as sums() gives them, the team's mean of every robot's.
+
+        The team's mean differs from one robot's rows in what the residual holds. Each robot's
+        totals carry the consensus' error, which the mean cancels to first order but whose
+        squares stay in the mean residual: taken as noise, it made the std 6 times the error
+        with messages 100 ms late. So the noise variance is the mean of each robot's residual
+        about its own fit instead, which holds the noise and only the part of the consensus
+        error that no model coefficient takes up (never less than the noise)."""
+        p = self.p
+        own_rss: list[float] | None = None
+        if sums is None:
+            a, b, yy, count = self.a, self.b, self.yy, self.count
+        else:
+            a = [[0.0] * p for _ in range(p)]
+            k = 0
+            for i in range(p):
+                for j in range(i, p):
+                    a[i][j] = sums[k]
+                    k += 1
+            b = list(sums[k:k + p])
+            yy, count = sums[k + p], sums[k + p + 1]
+            own_rss = list(sums[k + p + 2:])
+        usable, scale, norm, chol = self._factor(self.models[-1], a)
+        forward = self._forward(usable, scale, chol, b)
+        independent = count / self.kappa
         chosen: tuple[int, list[float], float] | None = None
         largest: tuple[int, list[float], float] | None = None
         for q in self.models:
             if q > usable:
                 break
-            theta, rss1 = self._theta(q, scale, chol, forward)
+            theta, rss1 = self._theta(q, scale, chol, forward, a, b, yy)
             if chosen is None:
                 chosen = largest = (q, theta, rss1)
                 continue
@@ -212,7 +255,7 @@ class NestedLeastSquares:
                 break
             largest = (q, theta, rss1)
             gain = rss0 - rss1
-            if gain <= 1e-12 * max(self.yy, 1e-300):
+            if gain <= 1e-12 * max(yy, 1e-300):
                 continue
             f_stat = (gain / (q - q0)) / max(rss1 / dof, 1e-300)
             # Significant beyond chance, and worth it: a term that takes out less than a
@@ -227,8 +270,10 @@ class NestedLeastSquares:
             return None
         q, theta_q, rss = chosen
         self._columns = q
-        dof = max(1.0, self.count - self.kappa * q)
-        c = self._noise_variance(q, theta_q, rss / dof)
+        if own_rss is not None:
+            rss = min(rss, own_rss[self.models.index(q)])
+        dof = max(1.0, count - self.kappa * q)
+        c = self._noise_variance(q, theta_q, rss / dof, sums is None)
         # (L L^T)^-1 = L^-T L^-1, L^-1 by forward substitution on the leading block.
         inv_l = [[0.0] * q for _ in range(q)]
         for col in range(q):
@@ -238,7 +283,6 @@ class NestedLeastSquares:
                 for t in range(col, i):
                     s -= ci[t] * inv_l[t][col]
                 inv_l[i][col] = s / ci[i]
-        p = self.p
         cov = [[0.0] * p for _ in range(p)]
         for i in range(q):
             for j in range(i, q):
@@ -264,7 +308,7 @@ class NestedLeastSquares:
                             cov[i][j] += share * d[i] * d[j]
         theta_full = tuple(theta_q) + (0.0,) * (p - q)
         excitation = float(np.linalg.eigvalsh(np.array([row[:q] for row in norm[:q]]))[0])
-        return Fit(theta_full, tuple(map(tuple, cov)), q, excitation, math.sqrt(rss / max(self.count, 1.0)), self.count)
+        return Fit(theta_full, tuple(map(tuple, cov)), q, excitation, math.sqrt(rss / max(count, 1.0)), count)
 
 
 def _scale(a: list, b: list, factor: float) -> None:

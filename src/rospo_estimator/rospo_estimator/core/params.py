@@ -39,6 +39,12 @@ class EstimatorParams:
     # Report the network average of the robots' own m, J and z_C (one more average consensus on
     # the same messages), so that the robots agree; False reports each robot's own values.
     agreement: bool = True
+    # Solve stage 9 on the team's mean of every robot's normal equations (in the team frame; one
+    # more single-stage consensus, 23 numbers per message), not on the robot's own alone. Each
+    # robot's totals carry the consensus' tracking error; those errors sum to zero over the team,
+    # so in the mean they cancel to first order: with messages 100 ms late, z_C 0.5 mm off
+    # instead of 12-30 mm. Set it alike at every robot (the messages' length depends on it).
+    pool_rotation: bool = True
     # Stages 9 and 11 are least-squares fits on the integrated laws of motion (rotation_fit.py,
     # mass_fit.py). Friction models: "auto" lets the data choose (none, viscous, viscous +
     # Coulomb); the others force one.

@@ -20,8 +20,13 @@ MODELS = {"none": (3,), "viscous": (4,), "viscous_coulomb": (5,), "auto": (3, 4,
 
 class RotationFit:
     def __init__(self, sample_time: float, window_samples: int, stride: int, memory: float,
-                 friction: str = "auto", solve_every: int = 5, f_critical: float = 10.0):
+                 friction: str = "auto", solve_every: int = 5, f_critical: float = 10.0,
+                 pooled: bool = False):
+        """pooled: the rows are only added up, and solve_team() solves the team's mean of
+        them (AgentEstimator, pool_rotation); else every batch of rows is solved alone."""
         self.ts = sample_time
+        self.pooled = pooled
+        self.added = False      # a batch of rows was added since the caller last cleared this
         # All of the residual counts a window's rows times (no interleave): J's and z_C's
         # errors over the family are mostly the model's (friction, the consensus), not the
         # rate's noise at the windows' ends; telling the two apart as the mass fit does made
@@ -56,9 +61,25 @@ class RotationFit:
         if row is None:
             return
         (d_omega,), (g1, g2, w, sg, eta) = row
-        if self.ls.queue(((d_omega, -g1, -g2, w, sg),), (eta,)):
-            fit = self.ls.fit
-            self._com_std = math.nan if fit is None else math.sqrt(_largest_eigenvalue(fit.covariance, 1))
+        if self.ls.queue(((d_omega, -g1, -g2, w, sg),), (eta,), not self.pooled):
+            self.added = True
+            if not self.pooled:
+                self._took(self.ls.fit)
+
+    def _took(self, fit: Fit | None) -> None:
+        self.ls.fit = fit
+        self._com_std = math.nan if fit is None else math.sqrt(_largest_eigenvalue(fit.covariance, 1))
+
+    def team_sums(self, turn) -> list[float]:
+        """This robot's rows' sums (NestedLeastSquares.sums) in the team's frame: `turn`, the
+        unit vector of the angle from the team frame to this robot's body frame, turns the two
+        z_C columns. Every robot's rows describe the same load; their consensus errors, which
+        sum to zero over the team, cancel to first order in the team's mean of the sums."""
+        return _turned(self.ls.sums(), turn[0], turn[1])
+
+    def solve_team(self, sums, turn) -> None:
+        """Take the fit of the team's mean sums (in the team frame) as this robot's own."""
+        self._took(self.ls.solve(_turned(sums, turn[0], -turn[1])))
 
     # -- results ------------------------------------------------------------------------------
     @property
@@ -99,6 +120,31 @@ class RotationFit:
         if self.fit is None:
             return (math.nan, math.nan)
         return (float(self.fit.theta[3]), float(self.fit.theta[4]))
+
+
+def _turned(sums, c: float, s: float) -> list[float]:
+    """The sums of rows whose z_C columns (1 and 2) are turned by the angle (c, s): A' = M A M^T,
+    b' = M b, M the identity with [[c, -s], [s, c]] in that block. The upper triangle of five
+    columns is flat by rows (NestedLeastSquares.sums)."""
+    p = 5
+    a = [[0.0] * p for _ in range(p)]
+    k = 0
+    for i in range(p):
+        for j in range(i, p):
+            a[i][j] = a[j][i] = sums[k]
+            k += 1
+    for row in a:                       # A M^T: columns 1, 2
+        x, y = row[1], row[2]
+        row[1], row[2] = c * x - s * y, s * x + c * y
+    r1, r2 = a[1], a[2]                 # M (A M^T): rows 1, 2
+    a[1] = [c * u - s * v for u, v in zip(r1, r2)]
+    a[2] = [s * u + c * v for u, v in zip(r1, r2)]
+    out = [a[i][j] for i in range(p) for j in range(i, p)]
+    b = list(sums[k:k + p])
+    b[1], b[2] = c * b[1] - s * b[2], s * b[1] + c * b[2]
+    out.extend(b)
+    out.extend(sums[k + p:])
+    return out
 
 
 def _largest_eigenvalue(matrix, i: int) -> float:
