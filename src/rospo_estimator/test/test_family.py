@@ -92,8 +92,8 @@ def test_family_members_meet_the_targets_and_never_claim_a_wrong_convergence(see
 
 def test_on_a_slow_star_every_robot_publishes_the_best_placed_robots_values():
     """Ten robots on a star at 50 Hz: the leaves see the net wrench through one hub, late, and
-    their own fits cannot vouch for J and z_C. They publish the team's precision-weighted J and
-    m and the hub's relayed z_C instead, inside the lab targets, over the last 20 s (m comes out
+    fitted alone they could not vouch for J and z_C. They publish the J of the team's mean
+    normal equations, the precision-weighted m and the hub's relayed z_C, inside the lab targets, over the last 20 s (m comes out
     at about 64 s, once its std is within 3 %), NaN at 1 % of the samples at most (where the
     team's std, an average by consensus, jumps for a sample)."""
     from rospo_estimator.core.graph import Graph
@@ -118,9 +118,11 @@ def test_on_a_slow_star_every_robot_publishes_the_best_placed_robots_values():
     assert np.mean(np.isfinite(errors)) > 0.99
     rms = np.sqrt(np.nanmean(errors ** 2, axis=0))
     assert rms[0] < 0.05 and rms[1] < 0.05 and rms[2] < min(0.02, 0.2 * sc.com_offset), rms
-    # What the robots' own fits give, NaN (not vouched for) counted as a miss: worse.
+    # Each robot's own fit is the team's mean normal equations (pool_rotation), so the leaves
+    # vouch for J themselves (NaN counted as a miss); fitted alone, they were more than twice
+    # as far off as the team's value.
     own = np.where(np.isfinite(own), own, 1.0)
-    assert np.sqrt(np.mean(own ** 2)) > 2 * rms[1]
+    assert np.sqrt(np.mean(own ** 2)) < 0.01
 
 
 def test_a_value_is_published_only_once_it_has_held_still_so_none_is_off_by_more_than_the_targets():

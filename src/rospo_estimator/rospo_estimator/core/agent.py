@@ -811,7 +811,7 @@ class AgentEstimator:
         rot = self.rotation
         own = self._own
         if rot is not None:
-            if rot.pooled and (rot.added or self.sample % self._pool_every == 0):
+            if rot.pooled and (rot.added or stamp // self.ts_ns % self._pool_every == 0):
                 self._export_pool(rot, frame)
             if paused or self._gap > _BRIDGE_SAMPLES:
                 rot.gap()

@@ -33,9 +33,10 @@ class AverageConsensus:
         self.flow = [0.0] * (dimension * order + single)    # running sums of every stage, sent to neighbours
 
     def step(self, reference: list[float], neighbor_flows, samples: int = 1) -> list[float]:
-        """reference: r_i(k), the cascaded channels' then the single ones; neighbor_flows: per live neighbour (W_ij, X_j, X_i) with both sums
-        of the same sample, or (W_ij, X_j) to pair X_j with this robot's latest sums; `samples`
-        sample times since the last step (more where input samples were lost)."""
+        """reference: r_i(k), the cascaded channels' then the single ones; neighbor_flows: per
+        live neighbour (W_ij, X_j, X_i) with both sums of the same sample, or (W_ij, X_j) to
+        pair X_j with this robot's latest sums; `samples` sample times since the last step
+        (more where input samples were lost)."""
         dim = self.dimension
         own = self.flow
         pairs = [(f[0], f[1], f[2] if len(f) > 2 else own) for f in neighbor_flows]
@@ -55,23 +56,24 @@ class AverageConsensus:
                     c += 1
         else:
             for _ in range(self.order):
-                for d in range(dim):
-                    x = value[d]
-                    for weight, theirs, mine in pairs:
-                        x += weight * (theirs[c] - mine[c])
-                    value[d] = x
-                    append(own[c] + x)
-                    c += 1
-        for d in range(dim, dim + self.single):
-            x = value[d]
-            for weight, theirs, mine in pairs:
-                x += weight * (theirs[c] - mine[c])
-            value[d] = x
-            append(own[c] + x)
-            c += 1
+                c = _stage(value, pairs, own, append, 0, dim, c)
+        c = _stage(value, pairs, own, append, dim, dim + self.single, c)
         if samples != 1:
             x = flow
             flow = [o + samples * (f - o) for o, f in zip(own, x)]
         self.value = value
         self.flow = flow
         return value
+
+
+def _stage(value: list[float], pairs, own: list[float], append, first: int, last: int, c: int) -> int:
+    """One stage over channels first..last-1, whose running sums start at flow index c: each
+    value corrected by its neighbours' differences, its new sum appended. Returns the next index."""
+    for d in range(first, last):
+        x = value[d]
+        for weight, theirs, mine in pairs:
+            x += weight * (theirs[c] - mine[c])
+        value[d] = x
+        append(own[c] + x)
+        c += 1
+    return c
