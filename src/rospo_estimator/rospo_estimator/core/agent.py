@@ -811,8 +811,8 @@ class AgentEstimator:
         rot = self.rotation
         own = self._own
         if rot is not None:
-            if rot.pooled and (rot.added or stamp // self.ts_ns % self._pool_every == 0):
-                self._export_pool(rot, frame)
+            if rot.pooled and paused and stamp // self.ts_ns % self._pool_every == 0:
+                self._export_pool(rot, frame)      # (while rows come, each batch exports them)
             if paused or self._gap > _BRIDGE_SAMPLES:
                 rot.gap()
             else:

@@ -54,10 +54,15 @@ class AverageConsensus:
                     value[d] = x
                     append(own[c] + x)
                     c += 1
+            for d in range(dim, dim + self.single):      # the single-stage channels
+                x = value[d] + w1 * (t1[c] - m1[c]) + w2 * (t2[c] - m2[c])
+                value[d] = x
+                append(own[c] + x)
+                c += 1
         else:
             for _ in range(self.order):
                 c = _stage(value, pairs, own, append, 0, dim, c)
-        c = _stage(value, pairs, own, append, dim, dim + self.single, c)
+            c = _stage(value, pairs, own, append, dim, dim + self.single, c)
         if samples != 1:
             x = flow
             flow = [o + samples * (f - o) for o, f in zip(own, x)]
