@@ -25,7 +25,7 @@ from rospo_estimator.core.messages import (CONVERGED_INERTIA, CONVERGED_MASS, CO
 from rospo_estimator.core.params import EstimatorParams
 from rospo_estimator.core.planar import rotate, velocity_at
 from rospo_estimator.core.rate_prediction import RatePrediction
-from rospo_estimator.core.rotation_fit import MODELS as ROTATION_MODELS, RotationFit
+from rospo_estimator.core.rotation_fit import RotationFit
 from rospo_estimator.core.steady import Steady
 
 NAN2 = (NAN, NAN)
@@ -86,10 +86,10 @@ class AgentEstimator:
                                        p.length_settle_tol, p.samples(p.length_settle_time))
                       for j in neighbors}
         self.centroid = CentroidConsensus(p.sample_time, p.rotate_centroid)
-        pool = 15 + 5 + 2 + len(ROTATION_MODELS[p.rotation_friction]) + 1 if p.pool_rotation else 0
+        pool = RotationFit.team_sums_size(p.rotation_friction) + 1 if p.pool_rotation else 0
         self.consensus = AverageConsensus(_CHANNELS, p.consensus_stages, pool)
         self._pool_reference = [0.0] * pool        # own sums, team frame
-        self._pool_mean: list[float] = []          # the team's mean of them, this sample
+        self._consensus_mean: list[float] = []     # every channel's mean this sample, the pool's last
         stride = p.samples(p.fit_row_period)
         solve_every = max(1, int(round(p.fit_solve_period / p.fit_row_period)))
         self._fit_args = (p.sample_time, p.samples(p.rotation_window), stride, p.rotation_memory,
@@ -373,7 +373,7 @@ class AgentEstimator:
             mass_std=mass_std, inertia_std=inertia_std, z_c_std=z_c_std,
             converged=converged, identified=identified,
             friction=own.friction, rotational_friction=own.rotational_friction,
-            z_norm2_sum=n * mean[-1] / self._members if self._centroid_since is not None else NAN,
+            z_norm2_sum=n * mean[_CHANNELS - 1] / self._members if self._centroid_since is not None else NAN,
             team_converged_age=self.converged_age, departed=dict(self.departed) if self.departed else None,
             missed_samples=self.missed_samples, lost_messages=self.lost_messages,
             late_messages=self.late_messages, stale_neighbors=len(self.neighbors) - len(live),
@@ -547,9 +547,7 @@ class AgentEstimator:
         leads = 1.0 if self._leader == self.agent_id else 0.0
         mean = self.consensus.step([fx, fy, torque_term, *self._raw, *team_state, members, leads, z_norm2,
                                     *self._pool_reference], flows, self._gap)
-        if self._pool_reference:
-            self._pool_mean = mean[_CHANNELS:]
-            mean = mean[:_CHANNELS]
+        self._consensus_mean = mean
         members = mean[_CENTROID_AT + 2]
         self._members = members if members > 0.5 else 1.0
         self._leader_share = mean[_CENTROID_AT + 3]
@@ -811,16 +809,17 @@ class AgentEstimator:
         rot = self.rotation
         own = self._own
         if rot is not None:
+            # The team frame to our body frame, for pool_rotation's sums.
+            turn = rotate(frame, -self.team_angle) if rot.pooled else None
             if rot.pooled and paused and stamp // self.ts_ns % self._pool_every == 0:
-                self._export_pool(rot, frame)      # (while rows come, each batch exports them)
+                self._export_pool(rot, turn)       # (while rows come, each batch exports them)
             if paused or self._gap > _BRIDGE_SAMPLES:
                 rot.gap()
             else:
                 held_force, held_torque = self._wrench_history[0]
-                rot.step(omega, frame, held_force, held_torque, self._gap)
-                if rot.added and rot.pooled:
-                    self._export_pool(rot, frame)
-                    self._solve_pooled(rot, frame)
+                if rot.step(omega, frame, held_force, held_torque, self._gap) and rot.pooled:
+                    self._export_pool(rot, turn)
+                    self._solve_pooled(rot, turn)
                 if rot.fit is not own.rotation_fit:
                     own.refresh_rotation(rot, p)
                     self._share(own)
@@ -842,25 +841,23 @@ class AgentEstimator:
             self._share(own)
         return z_c
 
-    def _export_pool(self, rot: RotationFit, frame) -> None:
-        """Our own sums, turned into the team frame, for the next consensus steps (pool_rotation):
-        anew with every batch of rows, and every fit_solve_period while the fits pause, so that
-        they follow the team angle (a restart turns it: sums left in the old frame turned the
-        team's z_C by 117 degrees when the fits went on)."""
-        turn = rotate(frame, -self.team_angle)       # the team frame to our body frame
+    def _export_pool(self, rot: RotationFit, turn) -> None:
+        """Our own sums, turned into the team frame (`turn`: from it to our body frame), for the
+        next consensus steps (pool_rotation): anew with every batch of rows, and every
+        fit_solve_period while the fits pause, so that they follow the team angle (a restart
+        turns it: sums left in the old frame turned the team's z_C by 117 degrees when the fits
+        went on)."""
         reference = rot.team_sums(turn)
         reference.append(1.0)
         self._pool_reference = reference
 
-    def _solve_pooled(self, rot: RotationFit, frame) -> None:
+    def _solve_pooled(self, rot: RotationFit, turn) -> None:
         """Stage 9 on the team's mean sums (pool_rotation), turned from the team frame into our
         body frame."""
-        rot.added = False
-        turn = rotate(frame, -self.team_angle)
-        mean = self._pool_mean
-        having = mean[-1] if mean else 0.0
+        mean = self._consensus_mean
+        having = mean[-1] if len(mean) > _CHANNELS else 0.0
         if having > 0.5 / self.params.num_agents:
-            rot.solve_team([v / having for v in mean[:-1]], turn)
+            rot.solve_team([v / having for v in mean[_CHANNELS:-1]], turn)
 
     def _com_score(self, std: float, age: int) -> float:
         """A held z_C's std counted larger with age: doubled after com_hold_time."""

@@ -29,6 +29,8 @@ class AverageConsensus:
         self.dimension = dimension
         self.order = order
         self.single = single
+        # The channels each stage runs over, in the order of their sums in the flow.
+        self._spans = [(0, dimension)] * order + ([(dimension, dimension + single)] if single else [])
         self.value = [0.0] * (dimension + single)           # the estimated means: the last stage's
         self.flow = [0.0] * (dimension * order + single)    # running sums of every stage, sent to neighbours
 
@@ -37,7 +39,6 @@ class AverageConsensus:
         live neighbour (W_ij, X_j, X_i) with both sums of the same sample, or (W_ij, X_j) to
         pair X_j with this robot's latest sums; `samples` sample times since the last step
         (more where input samples were lost)."""
-        dim = self.dimension
         own = self.flow
         pairs = [(f[0], f[1], f[2] if len(f) > 2 else own) for f in neighbor_flows]
         value = list(reference)
@@ -48,21 +49,15 @@ class AverageConsensus:
             # Degree 2 (rings, paths) written out: a third less time than the loop below in
             # this CPython, the same sums in the same order.
             (w1, t1, m1), (w2, t2, m2) = pairs
-            for _ in range(self.order):
-                for d in range(dim):
+            for first, last in self._spans:
+                for d in range(first, last):
                     x = value[d] + w1 * (t1[c] - m1[c]) + w2 * (t2[c] - m2[c])
                     value[d] = x
                     append(own[c] + x)
                     c += 1
-            for d in range(dim, dim + self.single):      # the single-stage channels
-                x = value[d] + w1 * (t1[c] - m1[c]) + w2 * (t2[c] - m2[c])
-                value[d] = x
-                append(own[c] + x)
-                c += 1
         else:
-            for _ in range(self.order):
-                c = _stage(value, pairs, own, append, 0, dim, c)
-            c = _stage(value, pairs, own, append, dim, dim + self.single, c)
+            for first, last in self._spans:
+                c = _stage(value, pairs, own, append, first, last, c)
         if samples != 1:
             x = flow
             flow = [o + samples * (f - o) for o, f in zip(own, x)]

@@ -85,6 +85,11 @@ class NestedLeastSquares:
             self.fit = self.solve()
         return True
 
+    @staticmethod
+    def sums_size(dimension: int, models: tuple[int, ...]) -> int:
+        """How many numbers sums() gives (no interleave)."""
+        return dimension * (dimension + 1) // 2 + dimension + 2 + len(models)
+
     def sums(self) -> list[float]:
         """The information matrix (upper triangle, by rows), the right-hand side, sum y^2, the
         row count, and the residual sum of each model fitted to these rows alone (yy where
@@ -228,12 +233,7 @@ class NestedLeastSquares:
         if sums is None:
             a, b, yy, count = self.a, self.b, self.yy, self.count
         else:
-            a = [[0.0] * p for _ in range(p)]
-            k = 0
-            for i in range(p):
-                for j in range(i, p):
-                    a[i][j] = sums[k]
-                    k += 1
+            a, k = symmetric_from_flat(sums, p)
             b = list(sums[k:k + p])
             yy, count = sums[k + p], sums[k + p + 1]
             own_rss = list(sums[k + p + 2:])
@@ -309,6 +309,18 @@ class NestedLeastSquares:
         theta_full = tuple(theta_q) + (0.0,) * (p - q)
         excitation = float(np.linalg.eigvalsh(np.array([row[:q] for row in norm[:q]]))[0])
         return Fit(theta_full, tuple(map(tuple, cov)), q, excitation, math.sqrt(rss / max(count, 1.0)), count)
+
+
+def symmetric_from_flat(flat, p: int) -> tuple[list[list[float]], int]:
+    """The symmetric p x p matrix whose upper triangle, by rows, leads `flat` (sums()), and
+    the index after it."""
+    a = [[0.0] * p for _ in range(p)]
+    k = 0
+    for i in range(p):
+        for j in range(i, p):
+            a[i][j] = a[j][i] = flat[k]
+            k += 1
+    return a, k
 
 
 def _scale(a: list, b: list, factor: float) -> None:

@@ -40,7 +40,7 @@ class EstimatorParams:
     # the same messages), so that the robots agree; False reports each robot's own values.
     agreement: bool = True
     # Solve stage 9 on the team's mean of every robot's normal equations (in the team frame; one
-    # more single-stage consensus, 23 numbers per message), not on the robot's own alone. Each
+    # more single-stage consensus, 26 numbers per message), not on the robot's own alone. Each
     # robot's totals carry the consensus' tracking error; those errors sum to zero over the team,
     # so in the mean they cancel to first order: with messages 100 ms late, z_C 0.5 mm off
     # instead of 12-30 mm. Set it alike at every robot (the messages' length depends on it).

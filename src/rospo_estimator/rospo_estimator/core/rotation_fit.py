@@ -11,7 +11,7 @@ observer, whose constant gains made J wander with noise and diverge on loads it 
 import math
 
 from rospo_estimator.core.friction import RATE_EPS, smooth_sign
-from rospo_estimator.core.least_squares import Fit, NestedLeastSquares
+from rospo_estimator.core.least_squares import Fit, NestedLeastSquares, symmetric_from_flat
 from rospo_estimator.core.windowed import WindowedIntegrals
 
 # Column counts of the candidate models: J and c; then viscous; then Coulomb.
@@ -26,7 +26,6 @@ class RotationFit:
         them (AgentEstimator, pool_rotation); else every batch of rows is solved alone."""
         self.ts = sample_time
         self.pooled = pooled
-        self.added = False      # a batch of rows was added since the caller last cleared this
         # All of the residual counts a window's rows times (no interleave): J's and z_C's
         # errors over the family are mostly the model's (friction, the consensus), not the
         # rate's noise at the windows' ends; telling the two apart as the mass fit does made
@@ -44,14 +43,15 @@ class RotationFit:
         self.ls.gap()
         self._last = None
 
-    def step(self, omega: float, frame, force, torque: float, samples: int = 1) -> None:
+    def step(self, omega: float, frame, force, torque: float, samples: int = 1) -> bool:
         """omega and the body frame (unit vector) at the end of an interval of `samples` sample
-        times, over which the net force and the torque term eta~ were held."""
+        times, over which the net force and the torque term eta~ were held. True when a batch
+        of rows was added (and, unless pooled, solved)."""
         s = smooth_sign(omega, RATE_EPS)
         last = self._last
         self._last = (omega, frame, s)
         if last is None:
-            return
+            return False
         h = self.ts * samples
         om0, (u0x, u0y), s0 = last
         ux, uy = 0.5 * (u0x + frame[0]), 0.5 * (u0y + frame[1])
@@ -59,12 +59,18 @@ class RotationFit:
         row = self.window.push((omega,), (h * (ux * gx + uy * gy), h * (ux * gy - uy * gx),
                                           0.5 * h * (om0 + omega), 0.5 * h * (s0 + s), h * torque))
         if row is None:
-            return
+            return False
         (d_omega,), (g1, g2, w, sg, eta) = row
-        if self.ls.queue(((d_omega, -g1, -g2, w, sg),), (eta,), not self.pooled):
-            self.added = True
-            if not self.pooled:
-                self._took(self.ls.fit)
+        if not self.ls.queue(((d_omega, -g1, -g2, w, sg),), (eta,), not self.pooled):
+            return False
+        if not self.pooled:
+            self._took(self.ls.fit)
+        return True
+
+    @staticmethod
+    def team_sums_size(friction: str) -> int:
+        """How many numbers team_sums() gives."""
+        return NestedLeastSquares.sums_size(5, MODELS[friction])
 
     def _took(self, fit: Fit | None) -> None:
         self.ls.fit = fit
@@ -127,12 +133,7 @@ def _turned(sums, c: float, s: float) -> list[float]:
     b' = M b, M the identity with [[c, -s], [s, c]] in that block. The upper triangle of five
     columns is flat by rows (NestedLeastSquares.sums)."""
     p = 5
-    a = [[0.0] * p for _ in range(p)]
-    k = 0
-    for i in range(p):
-        for j in range(i, p):
-            a[i][j] = a[j][i] = sums[k]
-            k += 1
+    a, k = symmetric_from_flat(sums, p)
     for row in a:                       # A M^T: columns 1, 2
         x, y = row[1], row[2]
         row[1], row[2] = c * x - s * y, s * x + c * y
