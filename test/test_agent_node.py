@@ -41,7 +41,11 @@ for k in range(int(sys.argv[1]) if len(sys.argv) > 1 else 50):
 end = time.monotonic() + 10
 while time.monotonic() < end and len(exchanged) < (30 if gap else 50):
     rclpy.spin_once(node, timeout_sec=0.05)
+end = time.monotonic() + 0.5                # an estimate held back comes once the inputs pause
+while time.monotonic() < end:
+    rclpy.spin_once(node, timeout_sec=0.05)
 print("ESTIMATES", len(got), "EXCHANGED", len(exchanged), "REJECTED", max(e.rejected_samples for e in got), flush=True)
+print("SAMPLES", ",".join(str(e.sample) for e in got), flush=True)
 '''
 
 
@@ -75,6 +79,28 @@ def test_the_spec_command_line_starts_a_robot_that_survives_silent_neighbours():
     assert agent.proc.returncode == 0, out
 
 
+def test_a_live_agent_publishes_at_most_estimate_rate_and_always_its_last_estimate():
+    """At 500 Hz an estimate per sample costs more than two cores have (README, Live
+    reliability): a live agent estimates every sample and publishes estimate_rate a second."""
+    agent = Process(agent_command("agent_id:=2", "neighbors:=[1,3]", "num_agents:=4", "estimate_rate:=20.0"),
+                    "agent2-rate")
+    feeder = python(FEEDER, "feeder")
+    try:
+        assert feeder.wait(timeout=90) == 0, feeder.output() + agent.output()
+    finally:
+        feeder.stop()
+        agent.stop()
+    line = next(line for line in feeder.output().splitlines() if line.startswith("SAMPLES"))
+    samples = [int(s) for s in line.split()[1].split(",")]
+    _, _, _, exchanged, _, _ = next(line for line in feeder.output().splitlines() if line.startswith("ESTIMATES")).split()
+    assert int(exchanged) == 50                        # the consensus still runs every sample
+    assert samples[-1] == 49, samples                  # the newest, once the inputs paused
+    spacing = [b - a for a, b in zip(samples, samples[1:-1])]
+    assert spacing and min(spacing) >= 5 - 1, samples  # 50 ms apart at most 20 a second, less half a sample
+    assert len(samples) <= 50 // 5 + 2, samples
+    assert "agent 2: 50 samples handled, 1 rejected" in agent.output()
+
+
 def test_bad_agent_parameters_are_refused_with_one_line():
     for params, words in ((("agent_id:=2", "neighbors:=[2,3]", "num_agents:=4"), "itself"),
                           (("neighbors:=[1,3]", "num_agents:=4"), "agent_id"),
@@ -82,7 +108,8 @@ def test_bad_agent_parameters_are_refused_with_one_line():
                           (("agent_id:=two", "neighbors:=[1,3]", "num_agents:=4"), "'agent_id' must be integer"),
                           (("agent_id:=2", "neighbors:=[1,3]", "num_agents:=4", "mode:=fast"), "mode"),
                           (("agent_id:=2", "neighbors:=[1,3]", "num_agents:=4", "rotation_friction:=lots"),
-                           "rotation_friction")):
+                           "rotation_friction"),
+                          (("agent_id:=2", "neighbors:=[1,3]", "num_agents:=4", "estimate_rate:=-1.0"), "estimate_rate")):
         proc = Process(agent_command(*params), "bad-agent")
         try:
             code = proc.wait(timeout=30)

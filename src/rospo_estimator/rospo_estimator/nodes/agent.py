@@ -6,6 +6,8 @@ mode lockstep: sample k is computed once its inputs for k and every neighbour's 
   are in; deterministic, the same as the in-process network runner, bit for bit.
 mode live: each input sample is computed as it completes, with the newest neighbour messages;
   late, lost or missing neighbours are survived (the core leaves a silent neighbour out).
+  Every sample is estimated; the estimate is published at most estimate_rate times a second
+  (by the stamps; 0: every sample), and the newest is published once the inputs pause.
 
 With -p control:=true the robot also closes the loop (interfaces.md section 6): /rospo/reference
 (TwistStamped, world) in, /agent_<i>/force_command (WrenchStamped, world) out for every input
@@ -49,6 +51,11 @@ def default_name(args=None) -> str:
 
 
 _INFER_SAMPLES = 20        # input samples whose spacing gives the sample time when none is set
+# Live estimates a second, at most. An estimate costs a publish here and a delivery at every
+# reader: at 500 Hz, one per sample took the two cores of this machine past full (4 robots,
+# their bridge and a recorder). At 200 Hz and below every sample is published.
+ESTIMATE_RATE = 200.0
+_HELD_S = 0.05             # an estimate held back is published once no input came for this long
 
 
 class AgentNode(Node):
@@ -71,6 +78,13 @@ class AgentNode(Node):
         except (ValueError, TypeError) as exc:
             raise SystemExit(f"agent {agent_id}: {exc}") from None
         self._sample_time_known = sample_time > 0
+        # Live only: lockstep is paced by the estimates and compared with the in-process runner.
+        estimate_rate = self.declare_parameter("estimate_rate", ESTIMATE_RATE).value
+        if estimate_rate < 0:
+            raise SystemExit(f"agent {agent_id}: estimate_rate must be positive, or 0 for every sample")
+        self._estimate_period_ns = int(1e9 / estimate_rate) if estimate_rate > 0 and self.mode == "live" else 0
+        self._published_stamp: int | None = None
+        self._held: object | None = None         # the newest estimate, while not yet published
         self.agent_id = agent_id
         self._twists: dict[int, tuple[float, float]] = {}            # stamp -> contact velocity
         self._wrenches: dict[int, tuple[float, float, float]] = {}   # stamp -> force x, y, torque
@@ -114,6 +128,8 @@ class AgentNode(Node):
         self._trace = _open_trace(agent_id)
         self._last_input: float | None = None         # monotonic time of the last input sample
         self.create_timer(1.0, self._watch_inputs)
+        if self._estimate_period_ns:
+            self.create_timer(_HELD_S, self._publish_held)
         ts = f"Ts {sample_time:g} s" if sample_time else f"Ts from the first {_INFER_SAMPLES} input stamps"
         self.get_logger().info(f"agent {agent_id}: neighbours {list(self.core.neighbors)} of {num_agents}, "
                                f"mode {self.mode}, {ts}" + (", control on" if self.controller else ""))
@@ -234,7 +250,7 @@ class AgentNode(Node):
                 self._follow_kept()
             self._exchange_pub.publish(exchange_bytes(message))
             if estimate is not None:
-                self._estimate_pub.publish(estimate_bytes(estimate))
+                self._publish_estimate(estimate, sample.stamp_ns)
                 line = self._monitor.update(estimate, time.monotonic())
                 if line:
                     self.get_logger().warning(line)
@@ -242,6 +258,24 @@ class AgentNode(Node):
                 force = self.controller.command(estimate, sample.velocity, self.reference.value,
                                                 self.core.neighbor_states())
                 self._command_pub.publish(wrench_bytes(sample.stamp_ns, *force))
+
+    def _publish_estimate(self, estimate, stamp: int) -> None:
+        """Every sample, or (live) the first after estimate_period has passed since the last
+        one published, less half a sample: rates up to estimate_rate lose no sample to jitter."""
+        period = self._estimate_period_ns
+        last = self._published_stamp
+        if period and last is not None and last <= stamp < last + period - self.core.params.sample_time * 5e8:
+            self._held = estimate
+            return
+        self._held = None
+        self._published_stamp = stamp
+        self._estimate_pub.publish(estimate_bytes(estimate))
+
+    def _publish_held(self) -> None:
+        """The newest estimate out once the inputs pause: a reader always ends on the last one."""
+        if self._held is not None and time.monotonic() - (self._last_input or 0.0) > _HELD_S:
+            estimate, self._held = self._held, None
+            self._estimate_pub.publish(estimate_bytes(estimate))
 
     def _follow_kept(self) -> None:
         keeping = set(self.core.keeping)

@@ -73,6 +73,7 @@ class Player(Node):
         self._last_raw = {a: None for a in self.agents}     # each agent's newest estimate, as sent
         self.received = {a: 0 for a in self.agents}
         self.handled = {a: 0 for a in self.agents}
+        self._last_sample: dict[int, int | None] = {a: None for a in self.agents}
         self.recorded = []                                # (topic, msgtype, stamp ns, bytes) with record_all
         self.stats = PlayStats(latency={a: LogHistogram() for a in self.agents},
                                processed={a: 0 for a in self.agents})
@@ -125,9 +126,13 @@ class Player(Node):
         self.received[agent] += 1
         self._last_raw[agent] = raw
         self.handled[agent] = max(self.handled[agent], sample + 1)
+        # Samples estimated, by the agent's own count: a live agent publishes some of them
+        # (estimate_rate), and a restarted one counts from 0 again.
+        last = self._last_sample[agent]
+        self.stats.processed[agent] += sample + 1 if last is None or sample <= last else sample - last
+        self._last_sample[agent] = sample
         sent = self._sent_at.get(stamp)
         if sent is not None:
-            self.stats.processed[agent] += 1
             self.stats.latency[agent].add(now - sent)
 
     def spin_for(self, seconds: float) -> None:
