@@ -142,7 +142,8 @@ HEADER = ("| case | processed per agent | latency p50 / p99 | CPU (fraction of a
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--duration", type=float, default=60.0, help="seconds of each experiment")
-    parser.add_argument("--cases", default="all", help="comma-separated case names, or all")
+    parser.add_argument("--cases", default="all",
+                        help="all, or ';'-separated case names (as the table prints them) or kinds (6@200, 4@500, 4@100)")
     parser.add_argument("--long", action="store_true",
                         help="also the one-hour bag offline (about 5 min) and played in lockstep (about 30 min)")
     parser.add_argument("--keep", type=Path, help="keep experiments and runs here")
@@ -162,7 +163,7 @@ def main() -> None:
         (f"+ robot 2 restarted at {half} s", "4@100", ("--restart", f"2@{half}"), 0),
         ("+ two busy loops", "4@100", (), 2),
     ]
-    wanted = None if args.cases == "all" else set(args.cases.split(","))
+    wanted = None if args.cases == "all" else {c.strip() for c in args.cases.split(";")}
     print(f"{args.duration:g} s experiments in {where}; errors: worst agent; lab targets 5 %, 5 %, 2 cm", flush=True)
     print(HEADER, flush=True)
     domain = 40 + os.getpid() % 40
