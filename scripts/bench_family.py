@@ -44,10 +44,15 @@ def summarize(rows, label) -> list[str]:
     cells = []
     for q in QUANTITIES:
         errs = np.array([r[q]["rms_last_third"] for r in rows], dtype=float)
-        errs_fail = np.where(np.isfinite(errs), errs, np.inf)
+        errs_fail = np.where(np.isfinite(errs), errs, np.inf)     # a run that never vouched fails
+        shown = errs[np.isfinite(errs)]
         inside = np.mean([r[q]["within_target"] for r in rows])
-        cells.append(f"{q}: med {_fmt(q, np.median(errs_fail))} p95 {_fmt(q, np.percentile(errs_fail, 95))} "
-                     f"worst {_fmt(q, np.max(errs_fail))} in-target {100 * inside:5.1f}%")
+        # The median counts a NaN run as a failure; p95 and worst are over the runs with a
+        # value (with NaN as infinite they would say nothing but n/a).
+        tail = (f"p95 {_fmt(q, np.percentile(shown, 95))} worst {_fmt(q, np.max(shown))}" if shown.size
+                else f"p95 {_fmt(q, None)} worst {_fmt(q, None)}")
+        cells.append(f"{q}: med {_fmt(q, np.median(errs_fail))} {tail} (NaN in {counts - shown.size}) "
+                     f"in-target {100 * inside:5.1f}%")
     div = sum(any(r[q]["diverged"] for q in QUANTITIES) for r in rows)
     wrong = sum(any(r[q]["converged_wrong"] for q in QUANTITIES) for r in rows)
     published = sum(any(r[q].get("published_wrong", 0) for q in QUANTITIES) for r in rows)
@@ -70,15 +75,7 @@ def summarize(rows, label) -> list[str]:
     return lines
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--count", type=int, default=200, help="experiments per noise class")
-    parser.add_argument("--first-seed", type=int, default=1000)
-    parser.add_argument("--noise", default=",".join(NOISE_CLASSES))
-    parser.add_argument("--jobs", type=int, default=2)
-    parser.add_argument("--json", help="write every run's scores here")
-    parser.add_argument("--param", action="append", default=[], metavar="NAME=VALUE")
-    args = parser.parse_args()
+def run(args) -> list[dict]:
     from rospo_estimator.io.params import parse_overrides
     params = parse_overrides(args.param)
     jobs = [(args.first_seed + k, noise, params) for noise in args.noise.split(",") for k in range(args.count)]
@@ -89,7 +86,29 @@ def main() -> None:
             rows.append(r)
             print(f"\r{i}/{len(jobs)} runs, {time.perf_counter() - t0:.0f} s", end="", file=sys.stderr, flush=True)
     print(file=sys.stderr)
-    if args.json:
+    return rows
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--count", type=int, default=200, help="experiments per noise class")
+    parser.add_argument("--first-seed", type=int, default=1000)
+    parser.add_argument("--noise", default=",".join(NOISE_CLASSES))
+    parser.add_argument("--jobs", type=int, default=2)
+    parser.add_argument("--json", help="write every run's scores here")
+    parser.add_argument("--param", action="append", default=[], metavar="NAME=VALUE")
+    parser.add_argument("--summarize", metavar="JSON", help="print the summary of an earlier --json; run nothing")
+    args = parser.parse_args()
+    t0 = time.perf_counter()
+    if args.summarize:
+        with open(args.summarize) as f:
+            rows = json.load(f)
+        seeds = sorted({r["seed"] for r in rows})
+        args.noise = ",".join(n for n in NOISE_CLASSES if any(r["noise"] == n for r in rows))
+        args.first_seed, args.count = seeds[0], seeds[-1] - seeds[0] + 1
+    else:
+        rows = run(args)
+    if args.json and not args.summarize:
         with open(args.json, "w") as f:
             json.dump(rows, f, indent=1, default=float)
     print(f"{len(rows)} experiments of 90 s, lockstep, seeds {args.first_seed}..{args.first_seed + args.count - 1} "
