@@ -49,9 +49,9 @@ def summarize(rows, label) -> list[str]:
         inside = np.mean([r[q]["within_target"] for r in rows])
         # The median counts a NaN run as a failure; p95 and worst are over the runs with a
         # value (with NaN as infinite they would say nothing but n/a).
-        tail = (f"p95 {_fmt(q, np.percentile(shown, 95))} worst {_fmt(q, np.max(shown))}" if shown.size
-                else f"p95 {_fmt(q, None)} worst {_fmt(q, None)}")
-        cells.append(f"{q}: med {_fmt(q, np.median(errs_fail))} {tail} (NaN in {counts - shown.size}) "
+        p95, worst = (np.percentile(shown, 95), np.max(shown)) if shown.size else (None, None)
+        cells.append(f"{q}: med {_fmt(q, np.median(errs_fail))} p95 {_fmt(q, p95)} worst {_fmt(q, worst)} "
+                     f"(NaN in {counts - shown.size}) "
                      f"in-target {100 * inside:5.1f}%")
     div = sum(any(r[q]["diverged"] for q in QUANTITIES) for r in rows)
     wrong = sum(any(r[q]["converged_wrong"] for q in QUANTITIES) for r in rows)

@@ -133,7 +133,7 @@ def test_offline_and_evaluate_memory_stays_flat_in_the_bags_length(tmp_path):
     assert first["agents"] == second["agents"] and first["spread"] == second["spread"]
 
 
-def test_plays_own_peak_memory_is_not_its_parents(tmp_path):
+def test_plays_own_peak_memory_is_not_its_parents():
     """A benchmark that has just simulated an hour starts play: play's peak is its own. Linux
     carries ru_maxrss across exec (the child of a 300 MB process reports 300 MB before it
     allocates anything); VmHWM starts again with the new program."""
@@ -142,8 +142,8 @@ def test_plays_own_peak_memory_is_not_its_parents(tmp_path):
     ballast = bytearray(300 * 1024 * 1024)
     ballast[::4096] = b"\1" * len(ballast[::4096])          # touch every page: resident
     got = subprocess.run([sys.executable, "-c",
-                          "import resource; from rospo_estimator.cli.ros import _own_peak_rss_mb; "
-                          "print(_own_peak_rss_mb(), resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)"],
+                          "import resource; from rospo_bringup.launcher import resident_peak_mb; "
+                          "print(resident_peak_mb(), resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)"],
                          capture_output=True, text=True, timeout=120)
     del ballast
     assert got.returncode == 0, got.stderr[-2000:]

@@ -96,15 +96,8 @@ class Launched:
 
     def peak_rss_mb(self) -> dict[str, float]:
         """Each running process's peak resident memory so far (VmHWM), MB."""
-        out = {}
-        for name, p in self.procs.items():
-            try:
-                for line in Path(f"/proc/{p.pid}/status").read_text().splitlines():
-                    if line.startswith("VmHWM:"):
-                        out[name] = int(line.split()[1]) / 1024
-            except (OSError, IndexError, ValueError):
-                pass
-        return out
+        peaks = {name: resident_peak_mb(p.pid) for name, p in self.procs.items()}
+        return {name: mb for name, mb in peaks.items() if mb is not None}
 
     def kill(self, name: str) -> None:
         p = self.procs[name]
@@ -132,3 +125,16 @@ class Launched:
     def last_line(self, name: str) -> str:
         lines = (self.log_dir / f"{name}.log").read_text(errors="replace").strip().splitlines()
         return lines[-1] if lines else ""
+
+
+def resident_peak_mb(pid: int | str = "self") -> float | None:
+    """A process's peak resident memory so far, MB (VmHWM; None where /proc cannot say). Not
+    ru_maxrss, which Linux carries across exec: a process started by a 500 MB one reports 500 MB
+    before it allocates anything."""
+    try:
+        for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+            if line.startswith("VmHWM:"):
+                return int(line.split()[1]) / 1024
+    except (OSError, IndexError, ValueError):
+        pass
+    return None

@@ -69,7 +69,7 @@ def play(bag, platform_path, graph_path, out, lockstep: bool, rate: float, args,
     `external` are not started here: they run elsewhere (their robot, another host) and are
     waited for on the graph like the others."""
     started = time.monotonic()        # start-up: from here to the first sample out
-    from rospo_bringup.launcher import Launched, NodeSpec, node_specs
+    from rospo_bringup.launcher import Launched, NodeSpec, node_specs, resident_peak_mb
 
     from rospo_estimator.io import bags
     from rospo_estimator.nodes import player as player_mod
@@ -155,7 +155,10 @@ def play(bag, platform_path, graph_path, out, lockstep: bool, rate: float, args,
             _fail(f"{exc} (node logs in {out / 'logs'})")
         cpu1, elapsed, own1 = launched.cpu_seconds(), time.monotonic() - t0, time.process_time()
         peak = launched.peak_rss_mb()
-        peak["player"] = _own_peak_rss_mb()
+        # VmHWM, as for the nodes: ru_maxrss made a play started by a benchmark that had just
+        # simulated an hour report that benchmark's 659 MB as its own (VmHWM: 111 MB).
+        own = resident_peak_mb()
+        peak["player"] = own if own is not None else resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
         last_estimates, recorded = node.last_estimate, node.recorded
     finally:
         for timer in timers:
@@ -190,19 +193,6 @@ def play(bag, platform_path, graph_path, out, lockstep: bool, rate: float, args,
     if warning:
         print(warning, file=sys.stderr)
     return metrics
-
-
-def _own_peak_rss_mb() -> float:
-    """This process's peak resident memory, MB: VmHWM, as for the nodes. Not ru_maxrss, which
-    Linux carries across exec: a play started by a large process (a benchmark that had just
-    simulated an hour) reported that process's 659 MB as its own, where VmHWM said 111."""
-    try:
-        for line in Path("/proc/self/status").read_text().splitlines():
-            if line.startswith("VmHWM:"):
-                return int(line.split()[1]) / 1024
-    except (OSError, IndexError, ValueError):
-        pass
-    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 
 
 def _write_raw(path, recorded) -> None:
