@@ -233,6 +233,22 @@ def test_a_term_left_out_counts_in_the_std():
     assert error < 2 * nested.std(0)                    # the model's uncertainty does
 
 
+def test_team_sums_with_a_mean_residual_below_zero_still_solve():
+    """The team's mean sums come through a consensus, whose transients can carry a mean of
+    the robots' own residuals below zero (a closed loop met one): the fit falls back on the
+    mean sums' residual instead of taking a square root of less than zero."""
+    rng = np.random.default_rng(6)
+    x = rng.normal(size=(400, 2))
+    y = x @ np.array([1.5, -0.5]) + rng.normal(scale=0.1, size=400)
+    ls = NestedLeastSquares(2, (1, 2), math.inf, rows_per_window=1)
+    ls.add(x, y)
+    sums = ls.sums()
+    sums[-2:] = [-1e-3, -1e-3]                           # the own residuals, per model
+    fit = ls.solve(sums)
+    assert fit.columns == 2 and np.allclose(fit.theta, (1.5, -0.5), atol=0.02)
+    assert math.isfinite(fit.residual_rms) and fit.residual_rms > 0.0 and all(math.isfinite(fit.std(i)) and fit.std(i) > 0 for i in range(2))
+
+
 def test_forgetting_follows_a_change():
     rng = np.random.default_rng(4)
     ls = NestedLeastSquares(1, (1,), memory_rows=200, rows_per_window=1)

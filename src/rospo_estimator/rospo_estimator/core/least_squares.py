@@ -270,8 +270,11 @@ class NestedLeastSquares:
             return None
         q, theta_q, rss = chosen
         self._columns = q
-        if own_rss is not None:
+        if own_rss is not None and own_rss[self.models.index(q)] >= 0.0:
+            # (A team mean of residuals can pass below zero while the consensus is in a
+            # transient: then the mean sums' own residual.)
             rss = min(rss, own_rss[self.models.index(q)])
+        rss = max(rss, 0.0)      # rounding: y'y less what the fit explains
         dof = max(1.0, count - self.kappa * q)
         c = self._noise_variance(q, theta_q, rss / dof, sums is None)
         # (L L^T)^-1 = L^-T L^-1, L^-1 by forward substitution on the leading block.
