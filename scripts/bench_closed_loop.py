@@ -8,6 +8,7 @@ RMS of v_C and omega against the reference over the last third, the time the rob
 from exciting to the law, and the ratio to the known-parameter controller.
 """
 import argparse
+import dataclasses
 import json
 import math
 import multiprocessing
@@ -16,6 +17,7 @@ import time
 import numpy as np
 
 from rospo_estimator import closed_loop as cl
+from rospo_estimator.core.control import ControlParams
 from rospo_estimator.sim.generator import scenario
 from rospo_estimator.sim.scenario import SCENARIOS
 
@@ -41,18 +43,21 @@ def seeds_for(cls: str, first: int, count: int):
 
 
 def one(job):
-    cls, seed, duration = job
+    cls, seed, duration, params = job
     sc = member(cls, seed).with_(duration=duration)
+    control = dataclasses.replace(cl.excitation_for(sc, cl.limits_for(sc)["rotor_speed_max"]), **params)
     t0 = time.perf_counter()
-    rec = cl.closed_loop_run(sc)
-    known = cl.known_parameter_run(sc)
+    rec = cl.closed_loop_run(sc, control=control)
+    known = cl.known_parameter_run(sc, control=control)
+    exact = cl.known_parameter_run(sc, control=control, friction="exact")
     switched = list(rec.switched_at.values())
     v, w = rec.rms()
     v0, w0 = known.rms()
+    v1, w1 = exact.rms()
     return {"class": cls, "seed": seed, "scenario": sc.name, "robots": sc.num_turrets, "rate_hz": sc.rate_hz,
             "mass": sc.mass, "friction": sc.friction.label, "com_offset": sc.com_offset,
             "switched_at": max(switched) if all(s is not None for s in switched) else None,
-            "v_rms": v, "w_rms": w, "v_known": v0, "w_known": w0, "saturated": rec.saturated_fraction,
+            "v_rms": v, "w_rms": w, "v_known": v0, "w_known": w0, "v_exact": v1, "w_exact": w1, "saturated": rec.saturated_fraction,
             "wall_s": time.perf_counter() - t0}
 
 
@@ -63,6 +68,12 @@ def _dist(values):
     return f"median {np.median(a):.4f}  p95 {np.percentile(a, 95):.4f}  worst {a.max():.4f}"
 
 
+def _ratio(rows, axis: str) -> str:
+    if not rows:
+        return "-"
+    return f"{np.median([r[axis + '_rms'] for r in rows]) / np.median([r[axis + '_known'] for r in rows]):.2f}"
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--count", type=int, default=10, help="runs per class")
@@ -71,8 +82,16 @@ def main() -> None:
     ap.add_argument("--classes", default="noise-free,lab+friction,off-centre")
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--json")
+    ap.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
+                    help="a ControlParams field for every run, e.g. observer_velocity=2 (repeatable)")
     args = ap.parse_args()
-    jobs = [(c, s, args.duration) for c in args.classes.split(",") for s in seeds_for(c, args.first_seed, args.count)]
+    params = {}
+    for item in args.param:
+        name, _, value = item.partition("=")
+        if name not in {f.name for f in dataclasses.fields(ControlParams)}:
+            ap.error(f"--param {item}: no ControlParams field {name!r}")
+        params[name] = type(getattr(ControlParams(), name))(value) if value not in ("true", "false") else value == "true"
+    jobs = [(c, s, args.duration, params) for c in args.classes.split(",") for s in seeds_for(c, args.first_seed, args.count)]
     rows = []
     with multiprocessing.Pool(args.jobs) as pool:
         for r in pool.imap(one, jobs):
@@ -80,7 +99,8 @@ def main() -> None:
             sw = "never" if r["switched_at"] is None else f"{r['switched_at']:5.1f} s"
             print(f"{r['class']:12s} {r['scenario']:>13s} n={r['robots']:2d} {r['rate_hz']:4.0f} Hz {r['mass']:5.1f} kg "
                   f"{r['friction']:15s} switch {sw:>7s}  v {r['v_rms']:.4f} ({r['v_known']:.4f})  "
-                  f"w {r['w_rms']:.4f} ({r['w_known']:.4f})", flush=True)
+                  f"w {r['w_rms']:.4f} ({r['w_known']:.4f})  exact-friction v {r['v_exact']:.4f} w {r['w_exact']:.4f}",
+                  flush=True)
     for c in args.classes.split(","):
         got = [r for r in rows if r["class"] == c]
         ok = [r for r in got if r["switched_at"] is not None]
@@ -88,8 +108,10 @@ def main() -> None:
               f"({sum(1 for r in ok if r['switched_at'] < 0.6 * args.duration)}) ; of those:")
         print(f"  v_C rms   {_dist(r['v_rms'] for r in ok)}   (known {_dist(r['v_known'] for r in ok)})")
         print(f"  omega rms {_dist(r['w_rms'] for r in ok)}   (known {_dist(r['w_known'] for r in ok)})")
-        print(f"  ratio v   {_dist(r['v_rms'] / r['v_known'] for r in ok)}")
-        print(f"  ratio w   {_dist(r['w_rms'] / r['w_known'] for r in ok)}")
+        print(f"  ratio v   {_dist(r['v_rms'] / r['v_known'] for r in ok)}   ratio of medians {_ratio(ok, 'v')}")
+        print(f"  ratio w   {_dist(r['w_rms'] / r['w_known'] for r in ok)}   ratio of medians {_ratio(ok, 'w')}")
+        print(f"  exact-friction controller: v {_dist(r['v_exact'] for r in ok)}, w {_dist(r['w_exact'] for r in ok)}")
+        print(f"  ratio to it: v {_dist(r['v_rms'] / r['v_exact'] for r in ok)}, w {_dist(r['w_rms'] / r['w_exact'] for r in ok)}")
         print(f"  within 3 cm/s and 0.05 rad/s: {sum(1 for r in ok if r['v_rms'] < 0.03 and r['w_rms'] < 0.05)} "
               f"of {len(got)};  switch time {_dist(r['switched_at'] for r in ok)} s")
     if args.json:

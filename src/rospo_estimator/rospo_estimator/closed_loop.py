@@ -6,16 +6,18 @@ the bridge's way back turns those into rotor speeds and servo angles within the 
 limits; the rotors (with their true, mismatched thrust) push the load over the next sample.
 The ROS graph (`nodes/platform_sim.py`, the bridge, the agents) runs the same steps, message
 for message; and `known_parameter_run` drives a twin of the same plant with the same law fed
-the true m, J, z_C, z_i, v_C and omega, and the true friction: what the law can do at best.
+the true m, J, z_C, z_i, v_C and omega (and the friction at the true parameters of the law's
+model, or the plant's own friction law exactly): what the law can do at best.
 """
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from rospo_estimator.core.agent import AgentEstimator
 from rospo_estimator.core.control import (AgentController, ControlParams, LoadModel, Reference, ReferenceFollower,
-                                          robot_force, team_wrench)
+                                          robot_force)
+from rospo_estimator.core.friction import RATE_EPS, SPEED_EPS
 from rospo_estimator.core.graph import Graph
 from rospo_estimator.core.messages import Measurement
 from rospo_estimator.core.params import EstimatorParams
@@ -161,7 +163,8 @@ def closed_loop_run(sc: Scenario, duration: float | None = None, control: Contro
             message, est = agent.step(meas[a], inbox, kept)
             new_outbox[a] = message
             follower = followers[a].update(sample.stamp_ns, ref.velocity, ref.omega)
-            forces.append(controllers[a].command(est, meas[a].velocity, follower, agent.neighbor_states()))
+            forces.append(controllers[a].command(est, meas[a].velocity, follower, agent.neighbor_states(),
+                                                 agent.team_wrench()))
             if est is not None and k % 10 == 0:
                 rec.estimates[a].append((t, est.mass, est.inertia, *est.z_c))
         outbox = new_outbox
@@ -186,27 +189,52 @@ def _record(rec: ClosedLoopRecord, truth, ref: Reference, asked, applied) -> Non
     rec.torque_error.append(_torque_about_com(truth, applied) - _torque_about_com(truth, asked))
 
 
+def law_friction(law, top: float, eps: float) -> tuple[float, float]:
+    """The law's friction model (viscous b v + Coulomb c smooth_sign(v)) at its best fit, least
+    squares on an even grid of speeds from 0 to top, to one degree of freedom of the plant's
+    friction law: the true parameters of the law as written, where the plant's law is another."""
+    speeds = np.linspace(0.0, top, 401)[1:]
+    a = np.column_stack([speeds, np.tanh(speeds / eps)])
+    b, c = np.linalg.lstsq(a, np.array([law.resist(float(v)) for v in speeds]), rcond=None)[0]
+    return float(b), float(c)
+
+
 def known_parameter_run(sc: Scenario, duration: float | None = None, control: ControlParams | None = None,
-                        profile=None, limits: dict | None = None) -> ClosedLoopRecord:
-    """The same law on a twin of the same plant, fed the truth: m, J, z_C, every z_i, v_C, omega
-    and the friction the plant really has; the same reference (as the robots receive it), the
-    same limits, thrust mismatch and sample-and-hold."""
+                        profile=None, limits: dict | None = None, friction: str = "law") -> ClosedLoopRecord:
+    """The same law on a twin of the same plant, fed the truth: m, J, z_C, every z_i, v_C and
+    omega; the same reference (as the robots receive it), observer, limits, thrust mismatch and
+    sample-and-hold. friction "law": the law's own friction model at its true parameters
+    (law_friction over 1.25 times the reference's speeds); "exact": the plant's own friction
+    law cancelled exactly, which no model of the law's form can do (Stribeck's breakaway)."""
+    if friction not in ("law", "exact"):
+        raise ValueError(f"friction must be 'law' or 'exact', got {friction!r}")
     duration, control, profile, plant, actuators = _setup(sc, duration, control, profile, limits)
     n = sc.num_turrets
     follower = ReferenceFollower()
-    no_friction = ControlParams(**{**control.__dict__, "friction_compensation": False})
+    exact = friction == "exact"
+    if exact:
+        control = replace(control, friction_compensation=False)
+        fitted = ((0.0, 0.0), (0.0, 0.0))
+    else:
+        points = getattr(profile, "points", ((0.0, 0.3, 0.0, 0.5),))
+        top_v = 1.25 * max(math.hypot(vx, vy) for _, vx, vy, _ in points) or 0.3
+        top_w = 1.25 * max(abs(w) for *_, w in points) or 0.5
+        fitted = (law_friction(sc.friction.translation, top_v, SPEED_EPS),
+                  law_friction(sc.friction.rotation, top_w, RATE_EPS))
+    law = AgentController(1, (), n, control)
     rec = ClosedLoopRecord()
     for _ in range(int(round(duration * sc.rate_hz)) + 1):
         truth = plant.truth()
         ref = profile(truth["t"])
         got = follower.update(plant.stamp_ns, ref.velocity, ref.omega)
         z_norm2 = sum(x * x + y * y for x, y in truth["z_i"])
-        model = LoadModel(sc.mass, sc.inertia, truth["z_c"], (0.0, 0.0), z_norm2, truth["v_c"], truth["omega"])
-        fx, fy, tq = team_wrench(model, got, no_friction)
-        rx, ry, rt = plant.true_friction()
-        wrench = (fx - rx, fy - ry, tq - rt)
-        forces = [robot_force(LoadModel(sc.mass, sc.inertia, truth["z_c"], z, z_norm2, truth["v_c"], truth["omega"]),
-                              wrench, n) for z in truth["z_i"]]
+        model = LoadModel(sc.mass, sc.inertia, truth["z_c"], (0.0, 0.0), z_norm2, truth["v_c"], truth["omega"],
+                          *fitted)
+        wrench = law.team_wrench(model, got, truth["t"])
+        if exact:
+            rx, ry, rt = plant.true_friction()
+            wrench = (wrench[0] - rx, wrench[1] - ry, wrench[2] - rt)
+        forces = [robot_force(replace(model, z_i=z), wrench, n) for z in truth["z_i"]]
         joints, _ = actuators.command(forces, truth["yaw"])
         _record(rec, truth, ref, forces, plant.applied_forces(joints, truth["yaw"]))
         plant.step(joints)

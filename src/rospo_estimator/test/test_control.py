@@ -7,7 +7,8 @@ import pytest
 
 from rospo_estimator import closed_loop as cl
 from rospo_estimator.core.control import (EXCITE, TRACK, AgentController, ControlParams, Excitation, LoadModel,
-                                          Reference, ReferenceFollower, control_force, team_wrench)
+                                          Reference, ReferenceFollower, TwistObserver, control_force, team_wrench)
+from rospo_estimator.sim.friction_laws import FrictionLaw
 from rospo_estimator.core.messages import Estimate
 from rospo_estimator.io.bridge_core import Actuators, CommandCore, turret_command, turret_force
 from rospo_estimator.sim.scenario import SCENARIOS
@@ -145,7 +146,7 @@ def _estimate(**kw):
 
 
 def test_a_robot_excites_until_every_robot_has_converged_then_tracks_with_the_values_of_then():
-    c = AgentController(1, [2], 2, ControlParams())
+    c = AgentController(1, [2], 2, ControlParams(observer_velocity=0.0, observer_rate=0.0))   # the law as printed
     ref = Reference((0.1, 0.0), 0.0)
     conv = 1 | 2 | 4
     c.command(_estimate(mass=5.0, inertia=0.6, z_c=(0.01, 0.0), converged=conv, z_norm2_sum=0.18,
@@ -168,6 +169,66 @@ def test_reference_follower_derives_the_feed_forward_from_the_stamps():
     assert f.update(50_000_000, (9.0, 9.0), 9.0) is r                  # an older stamp changes nothing
 
 
+def _observe(late: bool, disturbance: float, noise: float, seconds: float = 20.0, ts: float = 0.01,
+             told_late: bool | None = None):
+    """One axis x' = a + d, a known (a sine), d not; measured with noise, and one sample late
+    where `late` (the observer told so unless told_late says otherwise). Returns the
+    observer's state and disturbance errors over the last half."""
+    told_late = late if told_late is None else told_late
+    rng = np.random.default_rng(7)
+    obs = TwistObserver((3.0, 3.0, 3.0))
+    obs.state = [0.0, 0.0, 0.0]
+    x, previous, errors, d_errors = 0.0, 0.0, [], []
+    for k in range(int(seconds / ts)):
+        a = 0.3 * math.sin(0.7 * k * ts)
+        previous, x = x, x + ts * (a + disturbance)          # a held over the sample
+        measured = (previous if late else x) + rng.normal(0.0, noise)
+        got = obs.update(0, ts, measured, a, 10.0, late=told_late)
+        if k * ts > seconds / 2:
+            errors.append(got - x)
+            d_errors.append(obs.disturbance[0] - disturbance)
+    return np.sqrt(np.mean(np.square(errors))), np.sqrt(np.mean(np.square(d_errors)))
+
+
+def test_the_observer_finds_the_disturbance_and_keeps_most_of_the_noise_out():
+    """The law feeds back the observer's v_C and omega: what the model misses (a constant 0.05
+    m/s^2 here) is found, and of 10 mm/s of measurement noise at 100 Hz a fraction reaches the
+    state, without the lag a low-pass would add."""
+    x_rms, d_rms = _observe(late=False, disturbance=0.05, noise=0.01)
+    assert d_rms < 0.01 and x_rms < 0.4 * 0.01
+
+
+def test_a_measurement_one_sample_late_corrects_the_state_of_then():
+    """The estimator's omega is the rate at the previous stamp: taken as of then, the observer
+    has none of its lag; taken as of now, it keeps the sample's worth of motion behind."""
+    on_time, _ = _observe(late=True, disturbance=0.2, noise=0.0)
+    as_if_now, _ = _observe(late=True, disturbance=0.2, noise=0.0, told_late=False)
+    assert on_time < 1e-6 and as_if_now > 1e-3
+
+
+def test_the_known_parameter_controller_takes_the_laws_friction_model_at_its_best_fit():
+    """Its friction is the law's own model (viscous plus smoothed Coulomb) fitted to the plant's
+    law: exact where the plant's law is of that form, the sliding levels roughly where not."""
+    assert cl.law_friction(FrictionLaw("none"), 0.2, 0.02) == pytest.approx((0.0, 0.0), abs=1e-12)
+    assert cl.law_friction(FrictionLaw("viscous", viscous=1.5), 0.2, 0.02) == pytest.approx((1.5, 0.0), abs=1e-9)
+    b, c = cl.law_friction(FrictionLaw("stribeck", viscous=1.5, coulomb=0.4, breakaway=0.6, stribeck_speed=0.03,
+                                       sign_width=0.002), 0.2, 0.02)
+    assert 0.0 < b < 1.5 and 0.4 < c < 0.6
+
+
+def test_on_lab_noise_and_stribeck_wheels_the_loop_tracks_within_1_5_times_the_known_parameter_controller():
+    """rospo_noisy: the law on the estimates beside the same law fed the true m, J, z_C, z_i,
+    v_C, omega (its friction model at the true parameters), the goal of the closed-loop issue;
+    and beside the controller that cancels the plant's own friction law exactly, which the
+    law's model cannot (it stays several times better: Stribeck's breakaway)."""
+    sc = SCENARIOS["rospo_noisy"].with_(duration=200.0)
+    v, w = cl.closed_loop_run(sc).rms()
+    v0, w0 = cl.known_parameter_run(sc).rms()
+    v1, w1 = cl.known_parameter_run(sc, friction="exact").rms()
+    assert v < 1.5 * v0 and w < 1.5 * w0
+    assert v1 < v0 and w1 < w0
+
+
 def test_the_closed_loop_tracks_like_the_known_parameter_controller_once_identified():
     """ROSPO without noise: the robots excite, identify the load, switch together and track a
     velocity step, a turn in place and a combined move about as well as the same law fed the truth."""
@@ -186,6 +247,11 @@ def test_the_closed_loop_tracks_like_the_known_parameter_controller_once_identif
     assert np.ptp(ref[:, 2]) > 0.5 and np.ptp(ref[:, 0]) > 0.2       # it did have to move
     m_used = rec.estimates[1][-1][1]
     assert m_used == pytest.approx(sc.mass, rel=0.015)
+    # At constant velocity, no turn asked: omega holds 0 (robots whose disturbance estimates
+    # disagreed pushed a standing torque: 1.8 mrad/s off).
+    t, omega = np.asarray(rec.t), np.asarray(rec.omega)
+    steady = (t > 0.6 * 80.0 + 5.0) & (t < 0.733 * 80.0)
+    assert abs(omega[steady].mean()) < 2e-4
 
 
 def test_a_robot_that_dies_leaves_the_team_and_the_rest_keep_tracking():

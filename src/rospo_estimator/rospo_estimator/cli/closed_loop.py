@@ -4,7 +4,9 @@ It writes the scenario's platform and graph files into the run directory, starts
 platform_sim node, the bridge and one agent process per robot (-p control:=true), records every
 topic but the exchange into DIR/bag (MCAP), and when the simulator is done scores the run:
 RMS of the true v_C and omega against the reference over the last third, beside the same law
-fed the true parameters and states on a twin of the same plant (closed_loop.known_parameter_run).
+fed the true parameters and states on a twin of the same plant (closed_loop.known_parameter_run;
+its friction model at its true parameters), and beside the exact-friction controller (the
+plant's own friction law cancelled exactly) in metrics.json.
 """
 import json
 import math
@@ -179,6 +181,7 @@ def score(sc, out: Path, messages, control, limits, kill, args) -> dict:
     metrics_limits = {"rotor_speed_max_rad_s": limits["rotor_speed_max"],
                       "turret_commands_limited_fraction_known": known_rec.saturated_fraction}
     known = known_rec.rms()
+    exact = cl.known_parameter_run(sc, sc.duration, control, limits=limits, friction="exact").rms()
     n = sc.num_turrets
     switched = {str(a): None for a in range(1, n + 1)}
     final = {}
@@ -215,6 +218,10 @@ def score(sc, out: Path, messages, control, limits, kill, args) -> dict:
         "known_parameter": {"v_c_rms": known[0], "omega_rms": known[1]},
         "ratio_to_known": {"v_c": ours[0] / known[0] if known[0] > 0 else math.inf,
                            "omega": ours[1] / known[1] if known[1] > 0 else math.inf},
+        "exact_friction": {"v_c_rms": exact[0], "omega_rms": exact[1],
+                           "about": "the same law fed the truth, the plant's own friction law cancelled exactly"},
+        "ratio_to_exact_friction": {"v_c": ours[0] / exact[0] if exact[0] > 0 else math.inf,
+                                    "omega": ours[1] / exact[1] if exact[1] > 0 else math.inf},
         "switched_at_s": switched,
         "before_convergence": "excite (core/control.py): couples along the edges and a common push, "
                               "regulated on the robots' own kinematic estimates; no m, J or z_C used",

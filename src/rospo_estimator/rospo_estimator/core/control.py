@@ -1,7 +1,13 @@
 """The decentralized control law on the estimates (thesis 2.3, Petitti et al. 2016), per robot.
 
     f_i = (m/n) u_c + lambda z_i^perp,   lambda = (J u_w - z_C x (m u_c)) / sum_k |z_k|^2
-    u_c = dv_d + k_v (v_d - v_C),        u_w = dw_d + k_w (w_d - w)
+    u_c = dv_d + k_v (v_d - v_C) - d_v,  u_w = dw_d + k_w (w_d - w) - d_w
+
+v_C, w, d_v and d_w come from each robot's TwistObserver: the estimator's v_C and w carry the
+motion capture's noise (on rospo_noisy 8.7 mm/s and 12 mrad/s RMS), which feedback passes into
+the load; the observer predicts them with the acceleration the law asked for, corrects at its
+own bandwidth, and d_v, d_w are the accelerations the prediction keeps missing (the friction
+the estimator's model lacks, thrust mismatch, a saturated actuator), which the law cancels.
 
 Sum over the team: sum f_i = m u_c (sum z_i = 0), and the torque about the CoM is J u_w. Where
 the estimator found friction, its model (viscous plus Coulomb on v_C and w) is compensated:
@@ -24,7 +30,7 @@ count) all robots switch to the law, for good, with m, J and the friction as the
 Nothing here knows the geometry, the graph beyond the robot's edges, or n beyond num_agents.
 """
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 from rospo_estimator.core.friction import RATE_EPS, SPEED_EPS, smooth_sign
 from rospo_estimator.core.messages import Estimate
@@ -37,6 +43,10 @@ EXCITE, TRACK = "excite", "track"
 class ControlParams:
     gain_velocity: float = 2.0        # k_v, 1/s
     gain_rate: float = 4.0            # k_w, 1/s
+    # The TwistObserver's bandwidths (rad/s; 0: feed the estimator's v_C or w back as it is,
+    # with no disturbance estimate).
+    observer_velocity: float = 3.0
+    observer_rate: float = 2.0
     # The excitation before convergence: couple force per edge end (N), common push (N), and
     # the rates at which their directions turn (rad/s), the couples' ramping up over
     # excite_ramp s. The speeds the excitation regulates to wobble by +-excite_wobble of
@@ -68,7 +78,7 @@ class ControlParams:
         for name in ("excite_speed", "excite_edge_speed"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be positive, got {getattr(self, name)}")
-        for name in ("excite_squeeze", "excite_push", "excite_ramp"):
+        for name in ("excite_squeeze", "excite_push", "excite_ramp", "observer_velocity", "observer_rate"):
             if not getattr(self, name) >= 0:
                 raise ValueError(f"{name} must be at least 0, got {getattr(self, name)}")
 
@@ -96,12 +106,22 @@ class LoadModel:
     rotational_friction: tuple[float, float] = (0.0, 0.0)
 
 
-def team_wrench(model: LoadModel, ref: Reference, p: ControlParams) -> tuple[float, float, float]:
+def accelerations(model: LoadModel, ref: Reference, p: ControlParams,
+                  disturbance: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> tuple[float, float, float]:
+    """u_c (x, y) and u_w: the accelerations the law asks of the load."""
+    return (ref.acceleration[0] + p.gain_velocity * (ref.velocity[0] - model.v_c[0]) - disturbance[0],
+            ref.acceleration[1] + p.gain_velocity * (ref.velocity[1] - model.v_c[1]) - disturbance[1],
+            ref.angular_acceleration + p.gain_rate * (ref.omega - model.omega) - disturbance[2])
+
+
+def team_wrench(model: LoadModel, ref: Reference, p: ControlParams,
+                disturbance: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> tuple[float, float, float]:
     """The net force and the torque about the CoM the team must apply."""
-    ucx = ref.acceleration[0] + p.gain_velocity * (ref.velocity[0] - model.v_c[0])
-    ucy = ref.acceleration[1] + p.gain_velocity * (ref.velocity[1] - model.v_c[1])
-    u_w = ref.angular_acceleration + p.gain_rate * (ref.omega - model.omega)
-    fx, fy, tq = model.mass * ucx, model.mass * ucy, model.inertia * u_w
+    return wrench_for(model, accelerations(model, ref, p, disturbance), p)
+
+
+def wrench_for(model: LoadModel, u: tuple[float, float, float], p: ControlParams) -> tuple[float, float, float]:
+    fx, fy, tq = model.mass * u[0], model.mass * u[1], model.inertia * u[2]
     if p.friction_compensation:
         fx, fy, tq = _add_friction(model, fx, fy, tq)
     return fx, fy, tq
@@ -109,13 +129,19 @@ def team_wrench(model: LoadModel, ref: Reference, p: ControlParams) -> tuple[flo
 
 def _add_friction(model: LoadModel, fx, fy, tq):
     """The estimator's friction model (mass_fit.py, rotation_fit.py), cancelled."""
+    rx, ry, rt = friction_wrench(model)
+    return fx + rx, fy + ry, tq + rt
+
+
+def friction_wrench(model: LoadModel) -> tuple[float, float, float]:
+    """The friction force and torque the estimator's model puts against the motion (as
+    positive numbers along it)."""
     b, c = (0.0 if not math.isfinite(v) else v for v in model.friction)
     br, cr = (0.0 if not math.isfinite(v) else v for v in model.rotational_friction)
     vx, vy = model.v_c
     speed = math.hypot(vx, vy)
     k = c * smooth_sign(speed, SPEED_EPS) / speed if speed > 0.0 else 0.0
-    return (fx + b * vx + k * vx, fy + b * vy + k * vy,
-            tq + br * model.omega + cr * smooth_sign(model.omega, RATE_EPS))
+    return b * vx + k * vx, b * vy + k * vy, br * model.omega + cr * smooth_sign(model.omega, RATE_EPS)
 
 
 def robot_force(model: LoadModel, wrench: tuple[float, float, float], n: int) -> tuple[float, float]:
@@ -129,6 +155,59 @@ def robot_force(model: LoadModel, wrench: tuple[float, float, float], n: int) ->
 
 def control_force(model: LoadModel, ref: Reference, p: ControlParams, n: int) -> tuple[float, float]:
     return robot_force(model, team_wrench(model, ref, p), n)
+
+
+class TwistObserver:
+    """(v_C x, v_C y, w) for the law's feedback, and the accelerations the law's model misses.
+
+    Per axis, x' = a + d, with a the acceleration the team's measured wrench gives (the
+    consensus' net force and torque, less the friction model), predicted over each sample and
+    corrected by the measurement with the gains of a critically damped pair of poles at the
+    bandwidth, so that the measurement's noise reaches the feedback only below it. Not with
+    the robot's own command: the load follows the team's mean one, so robots that disagreed
+    would each see the other's share as a disturbance, and cancel it, forever (their
+    differences are unobservable: measured, a constant torque 1.8 mrad/s off on rospo_ideal).
+    A measurement may be of the previous update (the estimator's omega is the rate at the
+    previous stamp): it corrects the state of then, which is then predicted on.
+    d is held within `limit` (the thrust the team has, as an acceleration): a saturated
+    actuator must not wind it up; and held where it is while `holding` (robots known gone: what
+    the team pushes with is then in doubt, and d would learn that instead of the friction; a
+    graph split by a death on rospo_ideal peaked at 0.32 m/s off, against 0.14 without d).
+    A bandwidth of 0 passes the measurement through, no d."""
+
+    def __init__(self, bandwidths: tuple[float, float, float]):
+        self.bandwidths = bandwidths
+        self.state: list[float] | None = None
+        self.disturbance = [0.0, 0.0, 0.0]
+        self._asked = [0.0, 0.0, 0.0]
+        self.holding = False
+
+    def update(self, axis: int, dt: float, measured: float, applied: float | None, limit: float,
+               late: bool = False) -> float:
+        """The state of `axis` now. applied: the acceleration over the last sample (None: the
+        law's own u stands in); late: `measured` is of the previous update."""
+        state = self.state
+        b = self.bandwidths[axis]
+        if not b > 0 or not math.isfinite(state[axis]):
+            state[axis], self.disturbance[axis] = measured, 0.0
+            return measured
+        a = applied if applied is not None and math.isfinite(applied) else self._asked[axis]
+        x, d = state[axis], self.disturbance[axis]
+        if not late:
+            x += dt * (a + d)
+        r = measured - x
+        x += min(1.0, 2.0 * b * dt) * r
+        if not self.holding:
+            d = min(limit, max(-limit, d + b * b * dt * r))
+        if late:
+            x += dt * (a + d)
+        state[axis], self.disturbance[axis] = x, d
+        return x
+
+    def asked(self, u) -> None:
+        """What the law asked for in this sample (u_c, u_w, the disturbance taken out): the
+        prediction's fallback."""
+        self._asked = list(u)
 
 
 class _SpeedRegulator:
@@ -251,10 +330,13 @@ class AgentController:
         self._z_c_t: float | None = None
         self._last = (0.0, 0.0)
         self.pushing = num_agents        # robots still pushing, as far as this one knows
+        self.observer = TwistObserver((params.observer_velocity, params.observer_velocity, params.observer_rate))
+        self._observed_t = 0.0
 
     def command(self, estimate: Estimate | None, velocity: tuple[float, float], ref: Reference,
-                neighbors: dict | None = None) -> tuple[float, float]:
-        """The world force for this sample; estimate None (a rejected sample) holds the last one."""
+                neighbors: dict | None = None, measured_wrench=None) -> tuple[float, float]:
+        """The world force for this sample; estimate None (a rejected sample) holds the last one.
+        measured_wrench: AgentEstimator.team_wrench(), for the observer."""
         if estimate is None:
             return self._last
         if self._t0 is None:
@@ -275,9 +357,48 @@ class AgentController:
                 force = self.excitation.force(t, velocity, neighbors or {}, self.degree)
         else:
             model = self._model(estimate, velocity, t)
-            force = (0.0, 0.0) if model is None else control_force(model, ref, self.params, self.pushing)
+            self.observer.holding = bool(estimate.departed)
+            force = (0.0, 0.0) if model is None else self._law(model, ref, t, measured_wrench, velocity)
         self._last = force
         return force
+
+    def _law(self, model: LoadModel, ref: Reference, t: float, measured, velocity) -> tuple[float, float]:
+        return robot_force(model, self.team_wrench(model, ref, t, measured, velocity), self.pushing)
+
+    def team_wrench(self, model: LoadModel, ref: Reference, t: float, measured=None,
+                    own_velocity=None) -> tuple[float, float, float]:
+        """The law's net force and torque about the CoM, on the observer's v_C and omega.
+        measured: the wrench the team pushed with over the last sample (AgentEstimator.team_wrench:
+        net force, torque about the centroid), None to predict with the law's own.
+        own_velocity: this robot's measured velocity, given where model.omega is the
+        estimator's, the rate at the previous stamp: v_C is then taken at the observer's omega
+        of now (the estimator's, with that omega, was 1.2 mm/s off while the load spun up)."""
+        p = self.params
+        obs = self.observer
+        if obs.state is None:
+            obs.state = [*model.v_c, model.omega]
+            self._observed_t = t
+        dt = min(max(0.0, t - self._observed_t), 0.1)
+        self._observed_t = t
+        # As accelerations: the thrust the team has (excite_max each).
+        a_max = self.pushing * p.excite_max / model.mass
+        w_max = self.pushing * p.excite_max * math.sqrt(model.z_norm2_sum) / model.inertia
+        applied = (None, None, None)
+        if measured is not None and all(map(math.isfinite, measured)):
+            fx, fy, tq = measured
+            zx, zy = model.z_c
+            was = replace(model, v_c=(obs.state[0], obs.state[1]), omega=obs.state[2])
+            rx, ry, rt = friction_wrench(was) if p.friction_compensation else (0.0, 0.0, 0.0)
+            applied = ((fx - rx) / model.mass, (fy - ry) / model.mass, (tq + zx * fy - zy * fx - rt) / model.inertia)
+        w = obs.update(2, dt, model.omega, applied[2], w_max, late=own_velocity is not None)
+        v_c = model.v_c if own_velocity is None else \
+            velocity_at(own_velocity, w, (model.z_i[0] + model.z_c[0], model.z_i[1] + model.z_c[1]))
+        vx = obs.update(0, dt, v_c[0], applied[0], a_max)
+        vy = obs.update(1, dt, v_c[1], applied[1], a_max)
+        model = replace(model, v_c=(vx, vy), omega=w)
+        u = accelerations(model, ref, p, obs.disturbance)
+        obs.asked(u)
+        return wrench_for(model, u, p)
 
     def _model(self, e: Estimate, velocity, t: float) -> LoadModel | None:
         """The estimates, the last converged m, J, z_C standing in where they went NaN (z_C
