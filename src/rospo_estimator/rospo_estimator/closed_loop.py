@@ -163,8 +163,7 @@ def closed_loop_run(sc: Scenario, duration: float | None = None, control: Contro
             message, est = agent.step(meas[a], inbox, kept)
             new_outbox[a] = message
             follower = followers[a].update(sample.stamp_ns, ref.velocity, ref.omega)
-            forces.append(controllers[a].command(est, meas[a].velocity, follower, agent.neighbor_states(),
-                                                 agent.team_wrench()))
+            forces.append(controllers[a].command(est, meas[a].velocity, follower, agent.neighbor_states()))
             if est is not None and k % 10 == 0:
                 rec.estimates[a].append((t, est.mass, est.inertia, *est.z_c))
         outbox = new_outbox

@@ -171,19 +171,21 @@ def test_reference_follower_derives_the_feed_forward_from_the_stamps():
 
 def _observe(late: bool, disturbance: float, noise: float, seconds: float = 20.0, ts: float = 0.01,
              told_late: bool | None = None):
-    """One axis x' = a + d, a known (a sine), d not; measured with noise, and one sample late
+    """One axis x' = u + d, u asked for (a sine less the d found), d not; measured with noise, and one sample late
     where `late` (the observer told so unless told_late says otherwise). Returns the
     observer's state and disturbance errors over the last half."""
     told_late = late if told_late is None else told_late
     rng = np.random.default_rng(7)
     obs = TwistObserver((3.0, 3.0, 3.0))
     obs.state = [0.0, 0.0, 0.0]
-    x, previous, errors, d_errors = 0.0, 0.0, [], []
+    x, previous, u, errors, d_errors = 0.0, 0.0, 0.0, [], []
     for k in range(int(seconds / ts)):
-        a = 0.3 * math.sin(0.7 * k * ts)
-        previous, x = x, x + ts * (a + disturbance)          # a held over the sample
+        previous, x = x, x + ts * (u + disturbance)          # the last sample's u, held over it
         measured = (previous if late else x) + rng.normal(0.0, noise)
-        got = obs.update(0, ts, measured, a, 10.0, late=told_late)
+        got = obs.update(0, ts, measured, 10.0, late=told_late)
+        # What a law asks for the next sample: a sine, less the d it cancels.
+        u = 0.3 * math.sin(0.7 * k * ts) - obs.disturbance[0]
+        obs.asked((u, u, u))
         if k * ts > seconds / 2:
             errors.append(got - x)
             d_errors.append(obs.disturbance[0] - disturbance)
@@ -201,8 +203,8 @@ def test_the_observer_finds_the_disturbance_and_keeps_most_of_the_noise_out():
 def test_a_measurement_one_sample_late_corrects_the_state_of_then():
     """The estimator's omega is the rate at the previous stamp: taken as of then, the observer
     has none of its lag; taken as of now, it keeps the sample's worth of motion behind."""
-    on_time, _ = _observe(late=True, disturbance=0.2, noise=0.0)
-    as_if_now, _ = _observe(late=True, disturbance=0.2, noise=0.0, told_late=False)
+    on_time, _ = _observe(late=True, disturbance=0.0, noise=0.0)
+    as_if_now, _ = _observe(late=True, disturbance=0.0, noise=0.0, told_late=False)
     assert on_time < 1e-6 and as_if_now > 1e-3
 
 

@@ -163,17 +163,10 @@ class AgentEstimator:
         self._com: tuple[tuple[float, float], float, int, tuple[int, int]] = (NAN2, NAN, 0, (0, 0))
         self._session = 0                    # the stamp of our first sample: who we are since
         self._last_agreed: tuple[float, float, float, float] | None = None
-        self._team_wrench: tuple[float, float, float] | None = None
 
     def neighbor_states(self) -> dict[int, tuple[int, tuple[float, float]]]:
         """Each neighbour's degree and velocity, from its newest message (for the excitation)."""
         return {j: (m.degree, m.velocity) for j, m in self._latest.items()}
-
-    def team_wrench(self) -> tuple[float, float, float] | None:
-        """The net force (world frame) and the torque about the centroid the team pushed the
-        load with at this sample, as the dynamic consensus of stages 7-8 has them (the control
-        law's observer predicts with them); None before the first step."""
-        return self._team_wrench
 
     # -- inputs ---------------------------------------------------------------------------------
     def _accept_messages(self, inbox: Mapping[int, "ExchangeMessage | Sequence[ExchangeMessage]"]) -> None:
@@ -319,7 +312,6 @@ class AgentEstimator:
         scale = n / self._members
         total_force = (scale * mean[0], scale * mean[1])
         total_torque = scale * mean[2]
-        self._team_wrench = (total_force[0], total_force[1], total_torque)
         kinematics = self._kinematics_settled(stamp, omega, z_i, live)
         self._track_departed(stamp, omega, z_i)
         z_c = self._step_dynamics(stamp, omega, z_i, measurement.velocity, total_force, total_torque, live)

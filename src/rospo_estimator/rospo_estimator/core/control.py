@@ -5,9 +5,9 @@
 
 v_C, w, d_v and d_w come from each robot's TwistObserver: the estimator's v_C and w carry the
 motion capture's noise (on rospo_noisy 8.7 mm/s and 12 mrad/s RMS), which feedback passes into
-the load; the observer predicts them with the acceleration the law asked for, corrects at its
+the load; the observer predicts them with the accelerations the law asked for, corrects at its
 own bandwidth, and d_v, d_w are the accelerations the prediction keeps missing (the friction
-the estimator's model lacks, thrust mismatch, a saturated actuator), which the law cancels.
+the estimator's model lacks, thrust mismatch), which the law cancels.
 
 Sum over the team: sum f_i = m u_c (sum z_i = 0), and the torque about the CoM is J u_w. Where
 the estimator found friction, its model (viscous plus Coulomb on v_C and w) is compensated:
@@ -157,22 +157,31 @@ def control_force(model: LoadModel, ref: Reference, p: ControlParams, n: int) ->
     return robot_force(model, team_wrench(model, ref, p), n)
 
 
+# How long the observer's disturbance remembers, s. The load follows the team's mean command,
+# not any one robot's: each robot's d can find the team's common disturbance, but the robots'
+# differences are unobservable to them, and left alone they persist. Robots that had drifted
+# apart at the switch pushed a standing torque (omega 1.8 mrad/s off at constant velocity on
+# rospo_ideal); forgotten over this time, they decay, at the cost of d / (b^2 T) of steady
+# error where proportional feedback alone leaves d / k_v (b = 3 rad/s: 22 times less). On
+# rospo_noisy over 2, 5, 20 and 60 s: omega 1.32, 1.39, 1.50, 1.56 mrad/s, v_C 1.6 mm/s.
+DISTURBANCE_MEMORY = 5.0
+
+
 class TwistObserver:
     """(v_C x, v_C y, w) for the law's feedback, and the accelerations the law's model misses.
 
-    Per axis, x' = a + d, with a the acceleration the team's measured wrench gives (the
-    consensus' net force and torque, less the friction model), predicted over each sample and
-    corrected by the measurement with the gains of a critically damped pair of poles at the
-    bandwidth, so that the measurement's noise reaches the feedback only below it. Not with
-    the robot's own command: the load follows the team's mean one, so robots that disagreed
-    would each see the other's share as a disturbance, and cancel it, forever (their
-    differences are unobservable: measured, a constant torque 1.8 mrad/s off on rospo_ideal).
-    A measurement may be of the previous update (the estimator's omega is the rate at the
-    previous stamp): it corrects the state of then, which is then predicted on.
-    d is held within `limit` (the thrust the team has, as an acceleration): a saturated
-    actuator must not wind it up; and held where it is while `holding` (robots known gone: what
-    the team pushes with is then in doubt, and d would learn that instead of the friction; a
-    graph split by a death on rospo_ideal peaked at 0.32 m/s off, against 0.14 without d).
+    Per axis, x' = u + d, with u what the law asked for (its u_c or u_w, d taken out again),
+    predicted over each sample and corrected by the measurement with the gains of a critically
+    damped pair of poles at the bandwidth, so that the measurement's noise reaches the feedback
+    only below it; d is forgotten over DISTURBANCE_MEMORY. Not predicted with the team's
+    measured wrench (the consensus of stages 7-8), which is the better model on a small fast
+    graph: the consensus lags on large slow ones, and the loop through it went unstable on a
+    9-robot team at 50 Hz (v_C 32 mm/s off). A measurement may be of the previous update (the
+    estimator's omega is the rate at the previous stamp): it corrects the state of then, which
+    is then predicted on. d is held within `limit` (the thrust the team has, as an
+    acceleration): a saturated actuator must not wind it up. When a robot dies, d takes up
+    its share until the team knows (neighbor_timeout), then forgets it: held there instead,
+    the kill of an end robot on rospo_ideal left v_C 6.7 mm/s off, against 0.6 mm/s.
     A bandwidth of 0 passes the measurement through, no d."""
 
     def __init__(self, bandwidths: tuple[float, float, float]):
@@ -180,33 +189,28 @@ class TwistObserver:
         self.state: list[float] | None = None
         self.disturbance = [0.0, 0.0, 0.0]
         self._asked = [0.0, 0.0, 0.0]
-        self.holding = False
 
-    def update(self, axis: int, dt: float, measured: float, applied: float | None, limit: float,
-               late: bool = False) -> float:
-        """The state of `axis` now. applied: the acceleration over the last sample (None: the
-        law's own u stands in); late: `measured` is of the previous update."""
+    def update(self, axis: int, dt: float, measured: float, limit: float, late: bool = False) -> float:
+        """The state of `axis` now; late: `measured` is of the previous update."""
         state = self.state
         b = self.bandwidths[axis]
         if not b > 0 or not math.isfinite(state[axis]):
             state[axis], self.disturbance[axis] = measured, 0.0
             return measured
-        a = applied if applied is not None and math.isfinite(applied) else self._asked[axis]
+        a = self._asked[axis]
         x, d = state[axis], self.disturbance[axis]
         if not late:
             x += dt * (a + d)
         r = measured - x
         x += min(1.0, 2.0 * b * dt) * r
-        if not self.holding:
-            d = min(limit, max(-limit, d + b * b * dt * r))
+        d = min(limit, max(-limit, d + b * b * dt * r - d * dt / DISTURBANCE_MEMORY))
         if late:
             x += dt * (a + d)
         state[axis], self.disturbance[axis] = x, d
         return x
 
     def asked(self, u) -> None:
-        """What the law asked for in this sample (u_c, u_w, the disturbance taken out): the
-        prediction's fallback."""
+        """What the law asked for in this sample (u_c, u_w, the disturbance taken out)."""
         self._asked = list(u)
 
 
@@ -334,9 +338,8 @@ class AgentController:
         self._observed_t = 0.0
 
     def command(self, estimate: Estimate | None, velocity: tuple[float, float], ref: Reference,
-                neighbors: dict | None = None, measured_wrench=None) -> tuple[float, float]:
-        """The world force for this sample; estimate None (a rejected sample) holds the last one.
-        measured_wrench: AgentEstimator.team_wrench(), for the observer."""
+                neighbors: dict | None = None) -> tuple[float, float]:
+        """The world force for this sample; estimate None (a rejected sample) holds the last one."""
         if estimate is None:
             return self._last
         if self._t0 is None:
@@ -357,19 +360,15 @@ class AgentController:
                 force = self.excitation.force(t, velocity, neighbors or {}, self.degree)
         else:
             model = self._model(estimate, velocity, t)
-            self.observer.holding = bool(estimate.departed)
-            force = (0.0, 0.0) if model is None else self._law(model, ref, t, measured_wrench, velocity)
+            force = (0.0, 0.0) if model is None else self._law(model, ref, t, velocity)
         self._last = force
         return force
 
-    def _law(self, model: LoadModel, ref: Reference, t: float, measured, velocity) -> tuple[float, float]:
-        return robot_force(model, self.team_wrench(model, ref, t, measured, velocity), self.pushing)
+    def _law(self, model: LoadModel, ref: Reference, t: float, velocity) -> tuple[float, float]:
+        return robot_force(model, self.team_wrench(model, ref, t, velocity), self.pushing)
 
-    def team_wrench(self, model: LoadModel, ref: Reference, t: float, measured=None,
-                    own_velocity=None) -> tuple[float, float, float]:
+    def team_wrench(self, model: LoadModel, ref: Reference, t: float, own_velocity=None) -> tuple[float, float, float]:
         """The law's net force and torque about the CoM, on the observer's v_C and omega.
-        measured: the wrench the team pushed with over the last sample (AgentEstimator.team_wrench:
-        net force, torque about the centroid), None to predict with the law's own.
         own_velocity: this robot's measured velocity, given where model.omega is the
         estimator's, the rate at the previous stamp: v_C is then taken at the observer's omega
         of now (the estimator's, with that omega, was 1.2 mm/s off while the load spun up)."""
@@ -383,18 +382,11 @@ class AgentController:
         # As accelerations: the thrust the team has (excite_max each).
         a_max = self.pushing * p.excite_max / model.mass
         w_max = self.pushing * p.excite_max * math.sqrt(model.z_norm2_sum) / model.inertia
-        applied = (None, None, None)
-        if measured is not None and all(map(math.isfinite, measured)):
-            fx, fy, tq = measured
-            zx, zy = model.z_c
-            was = replace(model, v_c=(obs.state[0], obs.state[1]), omega=obs.state[2])
-            rx, ry, rt = friction_wrench(was) if p.friction_compensation else (0.0, 0.0, 0.0)
-            applied = ((fx - rx) / model.mass, (fy - ry) / model.mass, (tq + zx * fy - zy * fx - rt) / model.inertia)
-        w = obs.update(2, dt, model.omega, applied[2], w_max, late=own_velocity is not None)
+        w = obs.update(2, dt, model.omega, w_max, late=own_velocity is not None)
         v_c = model.v_c if own_velocity is None else \
             velocity_at(own_velocity, w, (model.z_i[0] + model.z_c[0], model.z_i[1] + model.z_c[1]))
-        vx = obs.update(0, dt, v_c[0], applied[0], a_max)
-        vy = obs.update(1, dt, v_c[1], applied[1], a_max)
+        vx = obs.update(0, dt, v_c[0], a_max)
+        vy = obs.update(1, dt, v_c[1], a_max)
         model = replace(model, v_c=(vx, vy), omega=w)
         u = accelerations(model, ref, p, obs.disturbance)
         obs.asked(u)

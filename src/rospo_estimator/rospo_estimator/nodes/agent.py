@@ -256,8 +256,7 @@ class AgentNode(Node):
                     self.get_logger().warning(line)
             if self.controller is not None:
                 force = self.controller.command(estimate, sample.velocity, self.reference.value,
-                                                self.core.neighbor_states(),
-                                                self.core.team_wrench())
+                                                self.core.neighbor_states())
                 self._command_pub.publish(wrench_bytes(sample.stamp_ns, *force))
 
     def _publish_estimate(self, estimate, stamp: int) -> None:
