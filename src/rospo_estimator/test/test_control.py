@@ -8,9 +8,9 @@ import pytest
 from rospo_estimator import closed_loop as cl
 from rospo_estimator.core.control import (EXCITE, TRACK, AgentController, ControlParams, Excitation, LoadModel,
                                           Reference, ReferenceFollower, TwistObserver, control_force, team_wrench)
-from rospo_estimator.sim.friction_laws import FrictionLaw
 from rospo_estimator.core.messages import Estimate
 from rospo_estimator.io.bridge_core import Actuators, CommandCore, turret_command, turret_force
+from rospo_estimator.sim.friction_laws import FrictionLaw
 from rospo_estimator.sim.scenario import SCENARIOS
 
 

@@ -114,10 +114,9 @@ def accelerations(model: LoadModel, ref: Reference, p: ControlParams,
             ref.angular_acceleration + p.gain_rate * (ref.omega - model.omega) - disturbance[2])
 
 
-def team_wrench(model: LoadModel, ref: Reference, p: ControlParams,
-                disturbance: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> tuple[float, float, float]:
+def team_wrench(model: LoadModel, ref: Reference, p: ControlParams) -> tuple[float, float, float]:
     """The net force and the torque about the CoM the team must apply."""
-    return wrench_for(model, accelerations(model, ref, p, disturbance), p)
+    return wrench_for(model, accelerations(model, ref, p), p)
 
 
 def wrench_for(model: LoadModel, u: tuple[float, float, float], p: ControlParams) -> tuple[float, float, float]:
@@ -129,19 +128,13 @@ def wrench_for(model: LoadModel, u: tuple[float, float, float], p: ControlParams
 
 def _add_friction(model: LoadModel, fx, fy, tq):
     """The estimator's friction model (mass_fit.py, rotation_fit.py), cancelled."""
-    rx, ry, rt = friction_wrench(model)
-    return fx + rx, fy + ry, tq + rt
-
-
-def friction_wrench(model: LoadModel) -> tuple[float, float, float]:
-    """The friction force and torque the estimator's model puts against the motion (as
-    positive numbers along it)."""
     b, c = (0.0 if not math.isfinite(v) else v for v in model.friction)
     br, cr = (0.0 if not math.isfinite(v) else v for v in model.rotational_friction)
     vx, vy = model.v_c
     speed = math.hypot(vx, vy)
     k = c * smooth_sign(speed, SPEED_EPS) / speed if speed > 0.0 else 0.0
-    return b * vx + k * vx, b * vy + k * vy, br * model.omega + cr * smooth_sign(model.omega, RATE_EPS)
+    return (fx + b * vx + k * vx, fy + b * vy + k * vy,
+            tq + br * model.omega + cr * smooth_sign(model.omega, RATE_EPS))
 
 
 def robot_force(model: LoadModel, wrench: tuple[float, float, float], n: int) -> tuple[float, float]:
