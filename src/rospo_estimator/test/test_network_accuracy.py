@@ -264,6 +264,45 @@ def test_a_robot_that_restarts_rejoins_without_restarting_the_team():
             assert shown[: int(5 * sc.rate_hz)].sum() < 5 * sc.rate_hz     # it starts from nothing
 
 
+def test_a_neighbour_back_after_seconds_away_leaves_every_rate_right():
+    """Robot 2 of the path 1-2-3-4 is killed at 5 s and started again at 10 s (a restart that
+    took that long under CPU load failed CI). Each neighbour's edge to it comes back from a gap
+    it cannot bridge: robot 3 turns it by the rotation its edge to 4 measured meanwhile, robot
+    1, which had no rate while 2 was away, finds the edge's sign again from the measurements.
+    Turned by the edge's last rate instead, robot 3's rate was 0.85 rad/s off at worst and
+    robot 1's 1.7, for the rest of the run. Now the rates published after the return are as
+    right as those of the same run without the fault (RMS 9-12 mrad/s, worst 30-41 with this
+    noise), and robot 1 has one again within a second."""
+    import itertools
+    traj = simulated("rospo_noisy")
+    sc = traj.scenario
+    graph = Graph.build(range(1, 5), sc.edges)
+    assert graph.neighbors(1) == (2,) and graph.neighbors(3) == (2, 4)
+    kill, back = int(5 * sc.rate_hz), int(10 * sc.rate_hz)
+
+    def rate_errors(fault: bool):
+        net = NetworkRunner(graph, EstimatorParams(num_agents=4, sample_time=1 / sc.rate_hz))
+        errors = {a: {} for a in (1, 3, 4)}
+        for k, sample in enumerate(itertools.islice(agent_samples(traj), int(30 * sc.rate_hz))):
+            if fault and k == kill:
+                net.kill(2)
+            elif fault and k == back:
+                net.restart(2)
+            estimates = net.step(sample)
+            for a in errors:
+                if k >= back and math.isfinite(estimates[a].omega):
+                    errors[a][k] = abs(estimates[a].omega - traj.omega[k])
+        return errors
+
+    faulty, clean = rate_errors(True), rate_errors(False)
+    assert min(faulty[1]) - back < 1.0 * sc.rate_hz
+    assert len(faulty[3]) == len(faulty[4]) == int(20 * sc.rate_hz)       # never without a rate
+    for a, err in faulty.items():
+        ours, theirs = np.array(list(err.values())), np.array(list(clean[a].values()))
+        assert ours.max() < 1.1 * theirs.max(), (a, ours.max(), theirs.max())
+        assert np.sqrt(np.mean(ours ** 2)) < 1.1 * np.sqrt(np.mean(theirs ** 2)), a
+
+
 def test_a_restarted_robot_settles_again_under_live_timing():
     """The same restart with live timing (messages up to 2 samples late, random order): the
     restarted robot's centroid and rate come back, and so does every estimate, in target."""

@@ -31,6 +31,8 @@ from rospo_estimator.core.steady import Steady
 NAN2 = (NAN, NAN)
 _HISTORY = 64   # own velocities kept for pairing with late neighbour messages
 _BRIDGE_SAMPLES = 5   # an edge steps over this many lost samples; more restart its window
+_TURN_MEMORY = 10.0   # s of the robot's own integrated rotation kept, to carry edges over gaps ...
+_TURN_BRIDGE = 0.25   # ... in which it may have missed its own samples for this long, s
 _FRAME_SPEED = 3.0    # the body frame follows its edge fully above this many direction thresholds ...
 _FRAME_GAIN = 0.1     # ... with this gain per sample
 # Channels of the agreement average after the three of stages 7-8: weights and weighted values.
@@ -126,6 +128,9 @@ class AgentEstimator:
         self._gap = 1
         self._last_stamp: int | None = None
         self._history: deque[tuple[int, tuple[float, float]]] = deque(maxlen=_HISTORY)
+        self._turned = 0.0                    # integral of the rate over own samples, rad ...
+        self._turns: deque[tuple[int, float]] = deque(maxlen=p.samples(_TURN_MEMORY))   # ... per stamp
+        self._turned_since = 0                # ... trusted between stamps from this one on
         self._latest: dict[int, ExchangeMessage] = {}
         self._received: dict[int, deque[ExchangeMessage]] = {j: deque(maxlen=_HISTORY) for j in neighbors}
         self._sent_history: deque[ExchangeMessage] = deque(maxlen=_HISTORY)
@@ -290,6 +295,7 @@ class AgentEstimator:
         previous = self._last_stamp if self._last_stamp is not None else stamp
         self._last_stamp = stamp
         self._history.append((stamp, measurement.velocity))
+        self._step_turned(stamp)
 
         rates, rate_stamp = self._step_edges(stamp)
         if rates:
@@ -402,11 +408,17 @@ class AgentEstimator:
                 if own is None:
                     continue
                 steps = 1 if last is None else round((data_stamp - last) / self.ts_ns)
-                if steps > _BRIDGE_SAMPLES:
-                    # The window restarts, but the direction is still turned by the rate over
-                    # the whole gap: turned by one sample only, after a robot starved of CPU for
-                    # 0.9 s its rate came out 0.24 rad/s off until the direction caught up.
-                    edge.gap()
+                if last is not None and steps > _BRIDGE_SAMPLES:
+                    # The window restarts, and the direction is turned by the load's rotation
+                    # over the whole gap: turned by one sample only, after a robot starved of
+                    # CPU for 0.9 s its rate came out 0.24 rad/s off until the direction caught
+                    # up; by the edge's last rate, a neighbour back after 5 s left it 0.3 rad/s
+                    # RMS off for the rest of the run.
+                    turn = self._turn_between(last, data_stamp)
+                    if turn is None:
+                        edge.lost()
+                    else:
+                        edge.gap(turn)
                 edge.step((own[0] - velocity[0], own[1] - velocity[1]), max(1, steps))
                 self._edge_stamp[j] = data_stamp
             queued[:] = waiting
@@ -414,10 +426,32 @@ class AgentEstimator:
         stamps = 0
         for j, e in self.edges.items():
             edge_stamp = self._edge_stamp.get(j, 0)
-            if not math.isnan(e.length) and stamp - edge_stamp <= self.timeout_ns:
+            if e.ready and stamp - edge_stamp <= self.timeout_ns:
                 rates.append(e.omega)
                 stamps += edge_stamp
         return rates, stamps // len(rates) if rates else 0
+
+    def _step_turned(self, stamp: int) -> None:
+        """The load's rotation as this robot's own rate integrates it, per stamp: trusted only
+        while that rate was known at every sample and no more than _TURN_BRIDGE of own samples
+        went missing in a row (over that, a constant rate is a guess)."""
+        if math.isnan(self.omega) or self._gap * self.params.sample_time > _TURN_BRIDGE:
+            self._turned_since = stamp
+        else:
+            self._turned += self.omega * self.params.sample_time * self._gap
+        self._turns.append((stamp, self._turned))
+
+    def _turn_between(self, start: int, end: int) -> float | None:
+        """The load's rotation from own stamp `start` to `end`, None where this robot does not know it."""
+        if start < self._turned_since:
+            return None
+        at_end = None
+        for stamp, turned in reversed(self._turns):
+            if stamp == end:
+                at_end = turned
+            elif stamp <= start:
+                return at_end - turned if stamp == start and at_end is not None else None
+        return None
 
     def _weight(self, degree: int) -> float:
         """W_ij for a neighbour of this degree (cached: it is needed twice per neighbour per sample)."""
@@ -621,7 +655,7 @@ class AgentEstimator:
         the graph's diameter, far below the fit_delay samples it has to reach."""
         p = self.params
         if self._kinematics_since is None:
-            if not (self.edges and all(e.settled for e in self.edges.values())):
+            if not (self.edges and all(e.settled and e.signed for e in self.edges.values())):
                 return False
             self._kinematics_since = stamp
             # The longest edge turns its ends fastest apart: its direction is the least noisy.
@@ -733,7 +767,7 @@ class AgentEstimator:
         gone robot's z) away with the rate's errors, 27 mm on a gone robot's z. The longest
         edge still heard from takes over, through the constant angle between its direction
         and the frame now (`turned`), so that the frame itself does not move."""
-        live = [j for j, e in self.edges.items() if e.settled and e.direction is not None
+        live = [j for j, e in self.edges.items() if e.settled and e.signed and e.direction is not None
                 and stamp - self._edge_stamp.get(j, 0) <= self.timeout_ns]
         if not live:
             return self._frame_edge if self._frame_edge is not None else next(iter(self.edges))
@@ -751,8 +785,9 @@ class AgentEstimator:
     def _direction_at_frame_time(self, j: int, stamp: int, omega: float) -> tuple[float, float] | None:
         """Edge j's direction at the previous sample (the time the frame describes): turned by
         omega over the time between its newest data and then, which live messages make non-zero."""
-        direction = self.edges[j].direction
-        if direction is None:
+        edge = self.edges[j]
+        direction = edge.direction
+        if direction is None or not edge.signed:
             return None
         lag = (stamp - self.ts_ns - self._edge_stamp.get(j, stamp - self.ts_ns)) * 1e-9
         return rotate(direction, omega * lag) if lag else direction
@@ -771,9 +806,11 @@ class AgentEstimator:
         edge = self.edges[frame_edge]
         measured = self._direction_at_frame_time(frame_edge, stamp, omega)
         if measured is None:
-            raise RuntimeError("the body frame is asked for before its edge has a direction")
-        ox, oy = self._frame_offset
-        if ox != 1.0:
+            if not self._frame_set:
+                raise RuntimeError("the body frame is asked for before its edge has a direction")
+            measured = turned            # its sign is lost for now (EdgeEstimator.lost): turn only
+        elif self._frame_offset[0] != 1.0:
+            ox, oy = self._frame_offset
             measured = (ox * measured[0] - oy * measured[1], oy * measured[0] + ox * measured[1])
         if stamp - self._edge_stamp.get(frame_edge, stamp) > self.timeout_ns:
             measured = turned            # no edge left: turn only

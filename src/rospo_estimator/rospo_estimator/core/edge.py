@@ -11,6 +11,10 @@ sign tracker. The thesis' d_ij and y_ij are recovered as d = L s, y = s e with s
 
 Everything here uses only the two robots' velocities, and every operation is odd in them:
 robot j computes z_ji = -z_ij and omega_ji = omega_ij exactly, to the last bit.
+
+After a gap the direction is carried over it by the rotation the robot knows from its other
+edges, or, where nobody knows it, is known only up to sign: the measured direction is taken
+and its sign is the one the windowed relation agrees with at the known length (`lost`).
 """
 import math
 from collections import deque
@@ -46,12 +50,21 @@ class EdgeEstimator:
         self._settle_ref = math.nan
         self._fits = 0
         self._settle_count = 0
+        self.signed = True                     # False: the direction's sign is lost (see lost)
+        self._sign_sum = 0.0                   # sum over windows of (e1 - e0).u sign(L) ...
+        self._sign_var = 0.0                   # ... and its noise variance
+        self._pre_turned = False               # the direction was turned over the last gap
+
+    @property
+    def ready(self) -> bool:
+        """The edge has a length and a signed direction: its rate and position mean something."""
+        return self.signed and not math.isnan(self.length)
 
     @property
     def position(self) -> Vec | None:
         """z_ij = p_i - p_j once the length has settled, else None."""
         direction = self.direction
-        if not self.settled or direction is None:
+        if not self.settled or direction is None or not self.signed:
             return None
         return (self.length * direction[0], self.length * direction[1])
 
@@ -62,10 +75,32 @@ class EdgeEstimator:
             return math.nan
         return -math.copysign(abs(self.length), self.omega)
 
-    def gap(self) -> None:
-        """Too many samples were lost to bridge: the window starts again."""
+    def gap(self, turn: float) -> None:
+        """Too many samples were lost to bridge: the window starts again, and the direction is
+        turned by `turn`, the load's rotation (rad) over the gap, known from elsewhere."""
         self._history.clear()
         self._last_rate = None
+        if self.direction is not None:
+            c, sn = math.cos(turn), math.sin(turn)
+            ex, ey = self.direction
+            self.direction = (c * ex - sn * ey, sn * ex + c * ey)
+            self._pre_turned = True
+
+    def lost(self) -> None:
+        """A gap over which nobody knows how far the load turned. Turning the direction by this
+        edge's last rate over it left it up to 180 degrees off (a neighbour back after 5 s: the
+        rate 0.3 rad/s RMS off for the rest of the run), so its sign is found again from the
+        measurements: until then the edge has no rate and no position (`ready`). The length is
+        body-fixed and is kept; without one yet, the edge starts again."""
+        self._history.clear()
+        self._last_rate = None
+        if math.isnan(self.length):
+            self.direction = None
+            self._suu = self._sue = 0.0
+            self._fits = 0
+            return
+        self.signed = False
+        self._sign_sum = self._sign_var = 0.0
 
     def step(self, rate: Vec, samples: int = 1) -> None:
         """Consume z_ij dot = v_i - v_j of one sample (stage 1 is the caller's subtraction),
@@ -82,8 +117,12 @@ class EdgeEstimator:
         floor = max(self.threshold, 3.0 * math.sqrt(self._noise2))
         predicted: Vec | None = None
         measured: Vec | None = None            # set exactly when the edge is excited
+        if not self.signed:
+            self._step_unsigned(rate, speed, floor, samples)
+            return
         if self.direction is not None:
-            angle = self.omega * self.ts * samples
+            angle = 0.0 if self._pre_turned else self.omega * self.ts * samples
+            self._pre_turned = False
             c, sn = math.cos(angle), math.sin(angle)
             ex, ey = self.direction
             predicted = (c * ex - sn * ey, sn * ex + c * ey)    # planar.rotate, inlined: every sample
@@ -126,6 +165,52 @@ class EdgeEstimator:
         if not math.isnan(self.length) and self.direction is not None:
             ex, ey = self.direction
             self.omega = -(ex * -ry + ey * rx) / self.length
+
+    def _step_unsigned(self, rate: Vec, speed: float, floor: float, samples: int) -> None:
+        """A sample while the direction's sign is lost: the measured direction, its sign kept
+        continuous from sample to sample, and a sign test on each full window. Over a window,
+        e1 - e0 = u / L with u the integral of z_ij dot, so (e1 - e0).u sign(L) is |u|^2 / |L|
+        with the right sign and minus that with the wrong one; the windows' sum decides once it
+        stands four of its noise deviations clear of zero (at once without noise)."""
+        rx, ry = rate
+        last = self._last_rate
+        self._pre_turned = False
+        if last is not None:
+            half = 0.5 * self.ts * samples
+            self._integral = (self._integral[0] + half * (rx + last[0]),
+                              self._integral[1] + half * (ry + last[1]))
+        self._last_rate = rate
+        if speed <= floor:
+            self.excited = False
+            self._history.clear()
+            return
+        self.excited = True
+        mx, my = -ry / speed, rx / speed
+        if self._history:
+            px, py = self._history[-1][0]
+            if mx * px + my * py < 0.0:
+                mx, my = -mx, -my
+        self.direction = (mx, my)
+        self._history.append(((mx, my), self._integral))
+        if len(self._history) <= self.window:
+            return
+        (e0x, e0y), (i0x, i0y) = self._history[0]
+        i1x, i1y = self._integral
+        ux, uy = i1x - i0x, i1y - i0y
+        uu = ux * ux + uy * uy
+        agreement = (mx - e0x) * ux + (my - e0y) * uy
+        self._sign_sum += agreement if self.length > 0.0 else -agreement
+        # Each end's direction has a noise of about sigma / speed per axis, sigma^2 = _noise2.
+        self._sign_var += 2.0 * self._noise2 / (speed * speed) * uu
+        total = self._sign_sum
+        if total == 0.0 or total * total <= 16.0 * self._sign_var:
+            return
+        self.signed = True
+        if total < 0.0:
+            self.direction = (-mx, -my)
+            self._history = deque((((-ex, -ey), i) for (ex, ey), i in self._history), maxlen=self.window + 1)
+        ex, ey = self.direction
+        self.omega = -(ex * -ry + ey * rx) / self.length
 
     def _fit_length(self) -> None:
         (e0x, e0y), (i0x, i0y) = self._history[0]
