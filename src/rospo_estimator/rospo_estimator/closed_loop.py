@@ -84,6 +84,7 @@ class ClosedLoopRecord:
     modes: list = field(default_factory=list)            # per sample: robots tracking
     estimates: dict = field(default_factory=dict)        # agent -> [(t, m, J, z_c x, z_c y)]
     switched_at: dict = field(default_factory=dict)      # agent -> t it started tracking
+    stopped_at: dict = field(default_factory=dict)       # agent -> t it started stopping the load, or None
     saturated_fraction: float = 0.0
 
     def rms(self) -> tuple[float, float]:
@@ -163,7 +164,8 @@ def closed_loop_run(sc: Scenario, duration: float | None = None, control: Contro
             message, est = agent.step(meas[a], inbox, kept)
             new_outbox[a] = message
             follower = followers[a].update(sample.stamp_ns, ref.velocity, ref.omega)
-            forces.append(controllers[a].command(est, meas[a].velocity, follower, agent.neighbor_states()))
+            forces.append(controllers[a].command(est, meas[a].velocity, follower, agent.neighbor_states(),
+                                                 agent.team_split))
             if est is not None and k % 10 == 0:
                 rec.estimates[a].append((t, est.mass, est.inertia, *est.z_c))
         outbox = new_outbox
@@ -174,8 +176,19 @@ def closed_loop_run(sc: Scenario, duration: float | None = None, control: Contro
         rec.modes.append(sum(c.mode == "track" for c in controllers.values()))
         plant.step(joints)
     rec.switched_at = {a: c.switched_at for a, c in controllers.items()}
+    rec.stopped_at = {a: c.stopped_at for a, c in controllers.items()}
     rec.saturated_fraction = actuators.saturated / max(1, actuators.commands)
     return rec
+
+
+def at_rest_from(t, v_c, omega, speed: float = 0.002, rate: float = 0.002) -> float | None:
+    """The time from which the load stays below speed (m/s) and rate (rad/s) to the end, None if
+    it is moving at the end."""
+    t, v, w = np.asarray(t, dtype=float), np.linalg.norm(np.asarray(v_c, dtype=float), axis=1), np.abs(np.asarray(omega))
+    moving = np.nonzero((v > speed) | (w > rate))[0]
+    if len(moving) and moving[-1] == len(t) - 1:
+        return None
+    return float(t[moving[-1] + 1]) if len(moving) else float(t[0])
 
 
 def _record(rec: ClosedLoopRecord, truth, ref: Reference, asked, applied) -> None:

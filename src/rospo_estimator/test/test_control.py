@@ -159,6 +159,11 @@ def test_a_robot_excites_until_every_robot_has_converged_then_tracks_with_the_va
                             z_norm2_sum=0.18, v_c=(0.0, 0.0)), (0.0, 0.0), ref)
     assert f[0] == pytest.approx(5.0 * 2.0 * 0.1 / 2, rel=1e-6)   # m/n k_v e, with the m of the switch
     assert c.command(None, (0.0, 0.0), ref) == f                  # a rejected sample holds the command
+    # z_i unpublished for a sample (the estimator cannot vouch for it): held, turned with the load,
+    # not fed as NaN (a live run's force command came out NaN)
+    held = c.command(_estimate(stamp_ns=30_000_000, mass=5.0, inertia=0.6, z_c=(0.01, 0.0), z_i=(math.nan, math.nan),
+                               z_norm2_sum=0.18, v_c=(0.0, 0.0)), (0.0, 0.0), ref)
+    assert held == pytest.approx(f, abs=0.01)       # z_i turned by 2 mrad since
 
 
 def test_reference_follower_derives_the_feed_forward_from_the_stamps():
@@ -264,20 +269,24 @@ def test_a_robot_that_dies_leaves_the_team_and_the_rest_keep_tracking():
     rec = cl.closed_loop_run(sc, kill=(4, 45.0))
     v, w = rec.rms()
     assert v < 0.003 and w < 0.01
+    assert all(at is None for at in rec.stopped_at.values())      # the graph holds together: nobody stops
     blind = cl.closed_loop_run(sc, kill=(4, 45.0), estimator=cl.estimator_params(sc, neighbor_timeout=1e6))
     v_blind, _ = blind.rms()
     assert v_blind > 5 * v                    # without it (the dead robot never noticed), much worse
 
 
-def test_a_robot_whose_death_splits_the_graph_leaves_the_load_bounded():
-    """Robot 2 of the path dies: robot 1 is cut off (no edge left, no rate: it stops pushing)
-    and nobody can tell the others. Tracking degrades; it must stay bounded."""
+def test_a_robot_whose_death_splits_the_graph_makes_the_others_stop_the_load():
+    """Robot 2 of the path dies at 60 s, the load moving at 0.15 m/s: robot 1 is cut off (no
+    edge left, no rate) and robots 3 and 4 cannot tell whether it still pushes. The law has no
+    model left (tracking on, the load was driven up to 150 mm/s off its reference, for good), so
+    every survivor finds the team split, and brakes its own contact point: the load comes to
+    rest and stays there."""
     sc = SCENARIOS["rospo_ideal"].with_(duration=90.0)
-    rec = cl.closed_loop_run(sc, kill=(2, 45.0))
-    t = np.asarray(rec.t)
-    err = np.linalg.norm(np.asarray(rec.v_c) - np.asarray(rec.reference)[:, :2], axis=1)
-    werr = np.abs(np.asarray(rec.omega) - np.asarray(rec.reference)[:, 2])
-    after = t > 50.0
-    assert err[after].max() < 0.25 and werr[after].max() < 0.3
-    v, w = rec.rms()
-    assert v < 0.15 and w < 0.1
+    rec = cl.closed_loop_run(sc, kill=(2, 60.0))
+    assert rec.stopped_at[2] is None                      # dead before it could
+    for a in (1, 3, 4):
+        assert rec.stopped_at[a] is not None and 60.5 < rec.stopped_at[a] < 62.0, rec.stopped_at
+    t, v_c = np.asarray(rec.t), np.asarray(rec.v_c)
+    assert np.linalg.norm(v_c[np.searchsorted(t, 60.0)]) > 0.14     # it was moving
+    rest = cl.at_rest_from(rec.t, rec.v_c, rec.omega)
+    assert rest is not None and rest < 75.0, rest

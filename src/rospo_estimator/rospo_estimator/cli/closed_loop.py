@@ -223,6 +223,8 @@ def score(sc, out: Path, messages, control, limits, kill, args) -> dict:
         "ratio_to_exact_friction": {"v_c": ours[0] / exact[0] if exact[0] > 0 else math.inf,
                                     "omega": ours[1] / exact[1] if exact[1] > 0 else math.inf},
         "switched_at_s": switched,
+        # After a death that cuts the graph, the robots stop the load (core/control.py, STOP).
+        "at_rest_from_s": cl.at_rest_from(truth["t"], truth["v_c"], truth["omega"]),
         "before_convergence": "excite (core/control.py): couples along the edges and a common push, "
                               "regulated on the robots' own kinematic estimates; no m, J or z_C used",
         "force_error_rms_n": float(np.sqrt(np.mean(np.square(errors)))) if errors else 0.0,

@@ -605,6 +605,12 @@ class AgentEstimator:
                 claim = m.leader
         self._leader = claim
 
+    @property
+    def team_split(self) -> bool:
+        """A robot is known gone and the robots the consensus counts fall short of n: a death
+        cut the graph in parts (or has not been taken in yet: for a few samples after each)."""
+        return bool(self.departed) and self._team_incomplete()
+
     def _team_incomplete(self) -> bool:
         """Once a robot is known gone: whether the robots the consensus counts (members per
         robot, over the share of the leader's 1) fall short of n, as where a death cut the

@@ -28,6 +28,15 @@ Every force is bounded by excite_max. Once every robot's m, J and z_C are flagge
 (the estimator's converged bits, held 5 s, and min-flooded over the graph like the settling
 count) all robots switch to the law, for good, with m, J and the friction as they were then.
 Nothing here knows the geometry, the graph beyond the robot's edges, or n beyond num_agents.
+
+A death that cuts the graph in parts (the middle robot of a path) leaves the law without a
+model: a part cannot know who still pushes in the others (a robot cut off alone has no rate
+and pushes nothing), so its n, centroid and sum |z_k|^2 are wrong, and the load was driven
+110 mm/s off its reference. The estimator says so (AgentEstimator.team_split: the robots its
+consensus counts fall short of n). Once that has held for SPLIT_HOLD, the robot *stops* the
+load, for good: it pushes against its own contact point's velocity, f_i = -k v_i, saturated.
+Every such force takes energy out of the load whatever the geometry and whoever else pushes
+so (sum f_i . v_i <= 0), so the load comes to rest on any team.
 """
 import math
 from dataclasses import dataclass, replace
@@ -36,7 +45,9 @@ from rospo_estimator.core.friction import RATE_EPS, SPEED_EPS, smooth_sign
 from rospo_estimator.core.messages import Estimate
 from rospo_estimator.core.planar import rotate, velocity_at
 
-EXCITE, TRACK = "excite", "track"
+EXCITE, TRACK, STOP = "excite", "track", "stop"
+SPLIT_HOLD = 0.5      # s the team must be found split before the robots stop the load
+BRAKE_TIME = 1.0      # s: the brake's gain is m / (n BRAKE_TIME), the load's own time constant
 
 
 @dataclass(frozen=True)
@@ -325,19 +336,35 @@ class AgentController:
         self._held: tuple | None = None    # m, J, friction at the switch
         self._z_c: tuple[float, float] | None = None
         self._z_c_t: float | None = None
+        self._z_i: tuple[float, float] | None = None
+        self._z_i_t = 0.0
         self._last = (0.0, 0.0)
         self.pushing = num_agents        # robots still pushing, as far as this one knows
         self.observer = TwistObserver((params.observer_velocity, params.observer_velocity, params.observer_rate))
         self._observed_t = 0.0
+        self._split_since: float | None = None
+        self.stopped_at: float | None = None    # t the robot started stopping the load (STOP)
 
     def command(self, estimate: Estimate | None, velocity: tuple[float, float], ref: Reference,
-                neighbors: dict | None = None) -> tuple[float, float]:
-        """The world force for this sample; estimate None (a rejected sample) holds the last one."""
+                neighbors: dict | None = None, team_split: bool = False) -> tuple[float, float]:
+        """The world force for this sample; estimate None (a rejected sample) holds the last one.
+        team_split: the estimator's AgentEstimator.team_split at this sample."""
         if estimate is None:
             return self._last
         if self._t0 is None:
             self._t0 = estimate.stamp_ns
         t = (estimate.stamp_ns - self._t0) * 1e-9
+        if self.mode == TRACK:
+            if not team_split:
+                self._split_since = None
+            elif self._split_since is None:
+                self._split_since = t
+            elif t - self._split_since >= SPLIT_HOLD:
+                self.mode = STOP
+                self.stopped_at = t
+        if self.mode == STOP:
+            self._last = self._brake(velocity)
+            return self._last
         if self.mode == EXCITE and _ready(estimate, self.n):
             self.mode = TRACK
             self.switched_at = t
@@ -354,8 +381,18 @@ class AgentController:
         else:
             model = self._model(estimate, velocity, t)
             force = (0.0, 0.0) if model is None else self._law(model, ref, t, velocity)
+        if not (math.isfinite(force[0]) and math.isfinite(force[1])):
+            return self._last       # never a NaN to the actuators (_model should leave none)
         self._last = force
         return force
+
+    def _brake(self, velocity: tuple[float, float]) -> tuple[float, float]:
+        """-k v_i within excite_max: its direction is kept, so it still takes energy out."""
+        gain = self._held[0] / (self.n * BRAKE_TIME) if self._held else 0.0
+        fx, fy = -gain * velocity[0], -gain * velocity[1]
+        norm = math.hypot(fx, fy)
+        top = self.params.excite_max
+        return (fx * top / norm, fy * top / norm) if norm > top else (fx, fy)
 
     def _law(self, model: LoadModel, ref: Reference, t: float, velocity) -> tuple[float, float]:
         return robot_force(model, self.team_wrench(model, ref, t, velocity), self.pushing)
@@ -398,17 +435,27 @@ class AgentController:
         else:
             return None
         z_c = self._z_c
-        v_c = e.v_c if math.isfinite(e.v_c[0]) else velocity_at(velocity, omega, (e.z_i[0] + z_c[0], e.z_i[1] + z_c[1]))
+        # z_i goes unpublished for a while where the estimator cannot vouch for it (its spread,
+        # an edge's sign lost over a gap): held, turned with the load, as z_C is. Fed as NaN, it
+        # made the law's force NaN (once in a live run).
+        if math.isfinite(e.z_i[0] + e.z_i[1]):
+            self._z_i, self._z_i_t = e.z_i, t
+        elif self._z_i is not None:
+            self._z_i, self._z_i_t = rotate(self._z_i, omega * (t - self._z_i_t)), t
+        else:
+            return None
+        z_i = self._z_i
+        v_c = e.v_c if math.isfinite(e.v_c[0]) else velocity_at(velocity, omega, (z_i[0] + z_c[0], z_i[1] + z_c[1]))
         mass, inertia, friction, rotational_friction = self._held
-        z_i, z_norm2 = e.z_i, e.z_norm2_sum
+        z_norm2 = e.z_norm2_sum
         if e.departed:
-            got = self._without(e, z_c, velocity, omega)
+            got = self._without(e, z_i, z_c, velocity, omega)
             if got is None:
                 return None
             z_i, z_c, z_norm2, v_c = got
         return LoadModel(mass, inertia, z_c, z_i, z_norm2, v_c, omega, friction, rotational_friction)
 
-    def _without(self, e: Estimate, z_c, velocity, omega: float):
+    def _without(self, e: Estimate, z_i, z_c, velocity, omega: float):
         """The law for the robots still pushing, once some are known gone (the estimator floods
         who and where): n' robots, z_i and z_C about their centroid, which is
         delta = -(sum of the gone robots' z) / n' from the old one, and sum |z_k|^2 over them.
@@ -418,7 +465,7 @@ class AgentController:
         self.pushing = n_left
         if n_left < 2:
             return None
-        zi, zc, s = e.z_i, z_c, e.z_norm2_sum
+        zi, zc, s = z_i, z_c, e.z_norm2_sum
         sx = sum(z[0] for z in e.departed.values())
         sy = sum(z[1] for z in e.departed.values())
         dx, dy = -sx / n_left, -sy / n_left

@@ -29,7 +29,7 @@ from rospo_msgs.msg import AgentInput, Exchange, LoadEstimate
 from rospo_estimator.io import bags
 from rospo_estimator.nodes import qos
 from rospo_estimator.core.agent import AgentEstimator
-from rospo_estimator.core.control import AgentController, ControlParams, ReferenceFollower
+from rospo_estimator.core.control import STOP, AgentController, ControlParams, ReferenceFollower
 from rospo_estimator.core.degradation import DegradationMonitor
 from rospo_estimator.core.params import EstimatorParams
 from rospo_estimator.nodes.util import declare_estimator_params, parameter_from_args, required, run
@@ -255,8 +255,12 @@ class AgentNode(Node):
                 if line:
                     self.get_logger().warning(line)
             if self.controller is not None:
+                was = self.controller.mode
                 force = self.controller.command(estimate, sample.velocity, self.reference.value,
-                                                self.core.neighbor_states())
+                                                self.core.neighbor_states(), self.core.team_split)
+                if self.controller.mode == STOP and was != STOP:
+                    self.get_logger().error(f"agent {self.agent_id}: a death cut the team in parts (the law has no "
+                                            "model of who still pushes): stopping the load")
                 self._command_pub.publish(wrench_bytes(sample.stamp_ns, *force))
 
     def _publish_estimate(self, estimate, stamp: int) -> None:
@@ -328,9 +332,11 @@ class AgentNode(Node):
         if self._trace is not None:
             self._trace.close()
         if self.controller is not None:
-            at = self.controller.switched_at
-            self.get_logger().info(f"agent {self.agent_id}: control " + (f"tracking since t = {at:.1f} s" if at is not None
-                                                                       else "still exciting (not every robot converged)"))
+            at, stop = self.controller.switched_at, self.controller.stopped_at
+            self.get_logger().info(f"agent {self.agent_id}: control " + (
+                f"tracking from t = {at:.1f} s, stopping the load from {stop:.1f} s (the team was cut in parts)"
+                if stop is not None else f"tracking since t = {at:.1f} s" if at is not None
+                else "still exciting (not every robot converged)"))
         self.get_logger().info(f"agent {self.agent_id}: {c.sample} samples handled, {c.rejected_samples} "
                                f"rejected, {c.rejected_messages} neighbour messages rejected")
         if c.missed_samples or c.lost_messages or c.late_messages:
