@@ -285,7 +285,8 @@ def test_a_robot_whose_death_splits_the_graph_makes_the_others_stop_the_load():
     rec = cl.closed_loop_run(sc, kill=(2, 60.0))
     assert rec.stopped_at[2] is None                      # dead before it could
     for a in (1, 3, 4):
-        assert rec.stopped_at[a] is not None and 60.5 < rec.stopped_at[a] < 62.0, rec.stopped_at
+        # found gone after 4 neighbor_timeouts (2 s), the team found split for SPLIT_HOLD (0.5 s)
+        assert rec.stopped_at[a] is not None and 62.0 < rec.stopped_at[a] < 63.0, rec.stopped_at
     t, v_c = np.asarray(rec.t), np.asarray(rec.v_c)
     assert np.linalg.norm(v_c[np.searchsorted(t, 60.0)]) > 0.14     # it was moving
     rest = cl.at_rest_from(rec.t, rec.v_c, rec.omega)

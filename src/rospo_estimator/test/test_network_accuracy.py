@@ -376,6 +376,58 @@ def test_the_survivors_z_i_stay_about_the_whole_teams_centroid_after_a_death():
         assert np.sqrt(np.mean(np.square(err))) < 0.005, (a, np.sqrt(np.mean(np.square(err))))
 
 
+def _step_starving(net: NetworkRunner, sample, starved: set[int]):
+    """One sample of the network where the robots in `starved` do not run (a process starved
+    of CPU): their last messages stay the newest their neighbours have."""
+    outbox, estimates = {}, {}
+    for a, agent in net.agents.items():
+        if a in net.dead:
+            continue
+        if a in starved:
+            if a in net._outbox:
+                outbox[a] = net._outbox[a]
+            continue
+        inbox = {j: net._outbox[j] for j in agent.neighbors if j in net._outbox}
+        kept = {j: sample[j] for j in agent.keeping} if agent.keeping else None
+        outbox[a], estimates[a] = agent.step(sample[a], inbox, kept)
+    net._outbox = outbox
+    return estimates
+
+
+@pytest.mark.parametrize("starving", [{1: (18.0, 18.9), 3: (21.0, 21.5)},
+                                      {1: (16.5, 19.0), 3: (16.5, 19.0), 4: (16.5, 19.0)}],
+                         ids=["two-robots", "whole-machine-2.5s"])
+def test_a_survivor_starved_of_cpu_after_a_death_is_not_taken_for_gone(starving):
+    """A 4-robot ring, robot 2 dies at 16 s; then robot 1, which stands for it, misses 0.9 s
+    of samples, and robot 3 0.5 s (a loaded machine: a CI run's agents missed 8-10 % of theirs),
+    or the whole machine stalls for 2.5 s. Taken for gone at one neighbor_timeout, robot 1 lost
+    its custody of 2 to robot 3 and every survivor's z_i settled 13.6 cm off (|z_2| / 3, the
+    centroid of the three) for good; the starved robots' edges came back from their gaps
+    turned by their last rates. Now a neighbour is taken for gone after four timeouts of this
+    robot's own samples (a stall of its own does not count), and the edges are turned by the
+    rate carried over the gap: every survivor's z_i stays within 1 cm RMS of the true one."""
+    from rospo_estimator.sim.platform import PlatformSimulator
+    from rospo_estimator.sim.scenario import ring_scenario
+    traj = PlatformSimulator(ring_scenario(4, duration=30.0)).run()
+    sc = traj.scenario
+    graph = Graph.build(range(1, 5), sc.edges)
+    assert graph.neighbors(2) == (1, 3)
+    net = NetworkRunner(graph, EstimatorParams(num_agents=4, sample_time=1 / sc.rate_hz))
+    errors = {a: [] for a in (1, 3, 4)}
+    for k, sample in enumerate(agent_samples(traj)):
+        t = k / sc.rate_hz
+        if k == int(16 * sc.rate_hz):
+            net.kill(2)
+        estimates = _step_starving(net, sample, {a for a, (t0, t1) in starving.items() if t0 <= t < t1})
+        for a in errors:
+            if t > 22.0 and a in estimates and estimates[a] is not None and math.isfinite(estimates[a].z_i[0]):
+                errors[a].append(float(np.hypot(*np.subtract(estimates[a].z_i, traj.z_i[k][a - 1]))))
+    assert net.agents[1].keeping == (2,)
+    for a, err in errors.items():
+        assert len(err) > 0.75 * 8 * sc.rate_hz, (a, len(err))
+        assert np.sqrt(np.mean(np.square(err))) < 0.01, (a, np.sqrt(np.mean(np.square(err))))
+
+
 def test_a_robot_that_dies_early_is_stood_for_and_the_team_still_estimates():
     """Robot 2 of a 6-robot ring dies at 15 s, before any fit has started; its platform runs
     on, and its inputs still come. Robot 1, its neighbour of smallest id, feeds its force and

@@ -31,8 +31,14 @@ from rospo_estimator.core.steady import Steady
 NAN2 = (NAN, NAN)
 _HISTORY = 64   # own velocities kept for pairing with late neighbour messages
 _BRIDGE_SAMPLES = 5   # an edge steps over this many lost samples; more restart its window
+# A neighbour silent for this many neighbor_timeouts is taken for gone (dead), for good: a
+# robot starved of CPU for 0.9 s on a loaded machine was taken for gone at one timeout, and
+# custody of a robot that had really died passed to the wrong survivor (z_i 13 cm off). The
+# silence is counted in this robot's own samples handled, not in stamps: after a stall of the
+# whole machine (2.5 s), every robot took every other for gone (z_i 27 cm off).
+_DEPARTURE_TIMEOUTS = 4
 _TURN_MEMORY = 10.0   # s of the robot's own integrated rotation kept, to carry edges over gaps ...
-_TURN_BRIDGE = 0.25   # ... in which it may have missed its own samples for this long, s
+_TURN_BRIDGE = 1.0    # ... in which it may have missed its own samples for this long, s
 _FRAME_SPEED = 3.0    # the body frame follows its edge fully above this many direction thresholds ...
 _FRAME_GAIN = 0.1     # ... with this gain per sample
 # Channels of the agreement average after the three of stages 7-8: weights and weighted values.
@@ -83,6 +89,8 @@ class AgentEstimator:
         self._max_lag = _MAX_LAG_POOLED if p.pool_rotation else _MAX_LAG
         self._pool_every = max(1, p.samples(p.fit_solve_period))
         self.timeout_ns = int(round(p.neighbor_timeout * 1e9))
+        self.departure_ns = _DEPARTURE_TIMEOUTS * self.timeout_ns
+        self._heard_at: dict[int, int] = {}   # own samples handled when each neighbour's newest message came
         self.edges = {j: EdgeEstimator(p.sample_time, p.direction_threshold, p.direction_gain,
                                        p.samples(p.length_window), p.length_limit,
                                        p.length_settle_tol, p.samples(p.length_settle_time))
@@ -131,6 +139,8 @@ class AgentEstimator:
         self._turned = 0.0                    # integral of the rate over own samples, rad ...
         self._turns: deque[tuple[int, float]] = deque(maxlen=p.samples(_TURN_MEMORY))   # ... per stamp
         self._turned_since = 0                # ... trusted between stamps from this one on
+        self._turn_rate = NAN                 # the last rate known, and the stamp it was known at
+        self._turn_rate_stamp = 0
         self._latest: dict[int, ExchangeMessage] = {}
         self._received: dict[int, deque[ExchangeMessage]] = {j: deque(maxlen=_HISTORY) for j in neighbors}
         self._sent_history: deque[ExchangeMessage] = deque(maxlen=_HISTORY)
@@ -198,6 +208,7 @@ class AgentEstimator:
                     if lag > self._arrived_lag.get(j, 0):
                         self._arrived_lag[j] = lag
                 latest[j] = msg
+                self._heard_at[j] = self.sample
                 self._received[j].append(msg)
                 if msg.stamp_ns > 0:
                     queue = self._edge_queue.get(j)
@@ -295,7 +306,7 @@ class AgentEstimator:
         previous = self._last_stamp if self._last_stamp is not None else stamp
         self._last_stamp = stamp
         self._history.append((stamp, measurement.velocity))
-        self._step_turned(stamp)
+        self._step_turned(stamp, previous)
 
         rates, rate_stamp = self._step_edges(stamp)
         if rates:
@@ -431,14 +442,18 @@ class AgentEstimator:
                 stamps += edge_stamp
         return rates, stamps // len(rates) if rates else 0
 
-    def _step_turned(self, stamp: int) -> None:
-        """The load's rotation as this robot's own rate integrates it, per stamp: trusted only
-        while that rate was known at every sample and no more than _TURN_BRIDGE of own samples
-        went missing in a row (over that, a constant rate is a guess)."""
-        if math.isnan(self.omega) or self._gap * self.params.sample_time > _TURN_BRIDGE:
+    def _step_turned(self, stamp: int, previous: int) -> None:
+        """The load's rotation as this robot's own rate integrates it, per stamp, from the
+        previous sample's rate: trusted only while no more than _TURN_BRIDGE passed without a
+        rate known (own samples missed, or none of its edges fresh, as for the first samples
+        after the robot was starved of CPU), over which the last rate is carried; over that, a
+        constant rate is a guess."""
+        if not math.isnan(self.omega):
+            self._turn_rate, self._turn_rate_stamp = self.omega, previous
+        if math.isnan(self._turn_rate) or (stamp - self._turn_rate_stamp) * 1e-9 > _TURN_BRIDGE:
             self._turned_since = stamp
         else:
-            self._turned += self.omega * self.params.sample_time * self._gap
+            self._turned += self._turn_rate * self.params.sample_time * self._gap
         self._turns.append((stamp, self._turned))
 
     def _turn_between(self, start: int, end: int) -> float | None:
@@ -739,7 +754,9 @@ class AgentEstimator:
         found = []
         heard_body = self._heard_body
         for j, msg in self._latest.items():      # one pass: this runs at every sample
-            if stamp - msg.stamp_ns > self.timeout_ns:
+            if stamp - msg.stamp_ns > self.departure_ns:
+                if (self.sample - self._heard_at.get(j, 0)) * self.ts_ns <= self.departure_ns:
+                    continue     # silent over our own stall: we were starved, maybe not it
                 held = heard_body.get(j)
                 if j not in gone and held is not None:
                     # Its z as it was while it was last heard, in our body frame, where it is
