@@ -43,7 +43,7 @@ from dataclasses import dataclass, replace
 
 from rospo_estimator.core.friction import RATE_EPS, SPEED_EPS, smooth_sign
 from rospo_estimator.core.messages import Estimate
-from rospo_estimator.core.planar import rotate, velocity_at
+from rospo_estimator.core.planar import is_finite, rotate, velocity_at
 
 EXCITE, TRACK, STOP = "excite", "track", "stop"
 SPLIT_HOLD = 0.5      # s the team must be found split before the robots stop the load
@@ -184,7 +184,7 @@ class TwistObserver:
     estimator's omega is the rate at the previous stamp): it corrects the state of then, which
     is then predicted on. d is held within `limit` (the thrust the team has, as an
     acceleration): a saturated actuator must not wind it up. When a robot dies, d takes up
-    its share until the team knows (neighbor_timeout), then forgets it: held there instead,
+    its share until the team finds it gone (four neighbor_timeouts), then forgets it: held there instead,
     the kill of an end robot on rospo_ideal left v_C 6.7 mm/s off, against 0.6 mm/s.
     A bandwidth of 0 passes the measurement through, no d."""
 
@@ -334,10 +334,8 @@ class AgentController:
         self.switched_at: float | None = None
         self._t0: int | None = None
         self._held: tuple | None = None    # m, J, friction at the switch
-        self._z_c: tuple[float, float] | None = None
-        self._z_c_t: float | None = None
-        self._z_i: tuple[float, float] | None = None
-        self._z_i_t = 0.0
+        self._z_c = _TurningHold()
+        self._z_i = _TurningHold()
         self._last = (0.0, 0.0)
         self.pushing = num_agents        # robots still pushing, as far as this one knows
         self.observer = TwistObserver((params.observer_velocity, params.observer_velocity, params.observer_rate))
@@ -381,7 +379,7 @@ class AgentController:
         else:
             model = self._model(estimate, velocity, t)
             force = (0.0, 0.0) if model is None else self._law(model, ref, t, velocity)
-        if not (math.isfinite(force[0]) and math.isfinite(force[1])):
+        if not is_finite(*force):
             return self._last       # never a NaN to the actuators (_model should leave none)
         self._last = force
         return force
@@ -428,23 +426,13 @@ class AgentController:
         omega = e.omega
         if not (math.isfinite(omega) and math.isfinite(e.z_norm2_sum) and e.z_norm2_sum > 0 and self._held):
             return None
-        if math.isfinite(e.z_c[0]):
-            self._z_c, self._z_c_t = e.z_c, t
-        elif self._z_c is not None:
-            self._z_c, self._z_c_t = rotate(self._z_c, omega * (t - self._z_c_t)), t
-        else:
-            return None
-        z_c = self._z_c
+        z_c = self._z_c.update(e.z_c, omega, t)
         # z_i goes unpublished for a while where the estimator cannot vouch for it (its spread,
-        # an edge's sign lost over a gap): held, turned with the load, as z_C is. Fed as NaN, it
-        # made the law's force NaN (once in a live run).
-        if math.isfinite(e.z_i[0] + e.z_i[1]):
-            self._z_i, self._z_i_t = e.z_i, t
-        elif self._z_i is not None:
-            self._z_i, self._z_i_t = rotate(self._z_i, omega * (t - self._z_i_t)), t
-        else:
+        # an edge's sign lost over a gap): held as z_C is. Fed as NaN, it made the law's force
+        # NaN (once in a live run).
+        z_i = self._z_i.update(e.z_i, omega, t)
+        if z_c is None or z_i is None:
             return None
-        z_i = self._z_i
         v_c = e.v_c if math.isfinite(e.v_c[0]) else velocity_at(velocity, omega, (z_i[0] + z_c[0], z_i[1] + z_c[1]))
         mass, inertia, friction, rotational_friction = self._held
         z_norm2 = e.z_norm2_sum
@@ -472,6 +460,22 @@ class AgentController:
         s_left = s - sum(z[0] ** 2 + z[1] ** 2 for z in e.departed.values()) - n_left * (dx * dx + dy * dy)
         v_c = velocity_at(velocity, omega, (zi[0] + zc[0], zi[1] + zc[1]))
         return (zi[0] - dx, zi[1] - dy), (zc[0] + dx, zc[1] + dy), s_left, v_c
+
+
+class _TurningHold:
+    """A vector that turns with the load (z_C, z_i, world frame), held where the estimator
+    leaves it NaN and turned on by omega since."""
+
+    def __init__(self):
+        self.value: tuple[float, float] | None = None
+        self._t = 0.0
+
+    def update(self, value: tuple[float, float], omega: float, t: float) -> tuple[float, float] | None:
+        if is_finite(*value):
+            self.value, self._t = value, t
+        elif self.value is not None:
+            self.value, self._t = rotate(self.value, omega * (t - self._t)), t
+        return self.value
 
 
 def _ready(e: Estimate, n: int) -> bool:

@@ -19,7 +19,7 @@ and its sign is the one the windowed relation agrees with at the known length (`
 import math
 from collections import deque
 
-from rospo_estimator.core.planar import Vec
+from rospo_estimator.core.planar import Vec, rotate
 
 _NOISE_GAIN = 0.01     # per sample, of the running estimate of z_ij dot's noise
 
@@ -81,9 +81,7 @@ class EdgeEstimator:
         self._history.clear()
         self._last_rate = None
         if self.direction is not None:
-            c, sn = math.cos(turn), math.sin(turn)
-            ex, ey = self.direction
-            self.direction = (c * ex - sn * ey, sn * ex + c * ey)
+            self.direction = rotate(self.direction, turn)
             self._pre_turned = True
 
     def lost(self) -> None:
@@ -148,11 +146,7 @@ class EdgeEstimator:
             self.excited = False
             self._history.clear()
 
-        if last is not None:
-            half = 0.5 * self.ts * samples
-            self._integral = (self._integral[0] + half * (rx + last[0]),
-                              self._integral[1] + half * (ry + last[1]))
-        self._last_rate = rate
+        self._integrate(rate, samples)
         if measured is not None:
             # The length fits the measured direction (turned to agree with the filtered one),
             # not the filtered one: the low-pass shrinks e(t) - e(t-W) when omega varies, by
@@ -173,13 +167,8 @@ class EdgeEstimator:
         with the right sign and minus that with the wrong one; the windows' sum decides once it
         stands four of its noise deviations clear of zero (at once without noise)."""
         rx, ry = rate
-        last = self._last_rate
         self._pre_turned = False
-        if last is not None:
-            half = 0.5 * self.ts * samples
-            self._integral = (self._integral[0] + half * (rx + last[0]),
-                              self._integral[1] + half * (ry + last[1]))
-        self._last_rate = rate
+        self._integrate(rate, samples)
         if speed <= floor:
             self.excited = False
             self._history.clear()
@@ -211,6 +200,15 @@ class EdgeEstimator:
             self._history = deque((((-ex, -ey), i) for (ex, ey), i in self._history), maxlen=self.window + 1)
         ex, ey = self.direction
         self.omega = -(ex * -ry + ey * rx) / self.length
+
+    def _integrate(self, rate: Vec, samples: int) -> None:
+        """The running integral of z_ij dot, by the trapezoid rule over `samples` sample times."""
+        last = self._last_rate
+        if last is not None:
+            half = 0.5 * self.ts * samples
+            self._integral = (self._integral[0] + half * (rate[0] + last[0]),
+                              self._integral[1] + half * (rate[1] + last[1]))
+        self._last_rate = rate
 
     def _fit_length(self) -> None:
         (e0x, e0y), (i0x, i0y) = self._history[0]
