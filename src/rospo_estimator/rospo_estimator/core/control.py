@@ -55,9 +55,16 @@ class ControlParams:
     gain_velocity: float = 2.0        # k_v, 1/s
     gain_rate: float = 4.0            # k_w, 1/s
     # The TwistObserver's bandwidths (rad/s; 0: feed the estimator's v_C or w back as it is,
-    # with no disturbance estimate).
+    # with no disturbance estimate). A bias D the law's model misses (its friction fit's error)
+    # leaves D (1 + 2b/k) / (2b + b^2 T) of steady error (k the law's gain, T
+    # DISTURBANCE_MEMORY): D/12 for the rate at b = 2, D/16 at 2.5; the measurement's noise
+    # passes up to b. Lab-noise family with friction (seeds 7000-7007), omega median at b = 2,
+    # 2.5, 3, 4, 5: 1.25, 1.02, 0.99, 0.99, 1.00 mrad/s; on rospo_noisy 1.38-1.39 throughout,
+    # where the known-parameter controller, fed the true rate, gains from it (1.00, 0.93,
+    # 0.89 mrad/s). At 1.5 two of the family's runs went unstable (20 mrad/s). For v_C, 5 was
+    # no better than 3.
     observer_velocity: float = 3.0
-    observer_rate: float = 2.0
+    observer_rate: float = 2.5
     # The excitation before convergence: couple force per edge end (N), common push (N), and
     # the rates at which their directions turn (rad/s), the couples' ramping up over
     # excite_ramp s. The speeds the excitation regulates to wobble by +-excite_wobble of
