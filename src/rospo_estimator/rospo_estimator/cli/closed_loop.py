@@ -115,6 +115,16 @@ def cmd_closed_loop(args) -> None:
     rclpy.init()
     node = rclpy.create_node("rospo_closed_loop_recorder", start_parameter_services=False)
     recorder = _Recorder(node, topics)
+    # The events executor: with the default one the recorder (some 20 topics a sample) fell
+    # behind under CPU load, beyond the publishers' lockstep depth, and the bag lost a third of
+    # the run (4660-5288 of 7001 samples with two busy loops).
+    try:
+        from rclpy.experimental import EventsExecutor
+        executor = EventsExecutor()
+    except ImportError:
+        from rclpy.executors import SingleThreadedExecutor
+        executor = SingleThreadedExecutor()
+    executor.add_node(node)
     launched = Launched(specs, out / "logs")
     t0 = time.monotonic()
     cpu0 = launched.cpu_seconds()
@@ -122,7 +132,7 @@ def cmd_closed_loop(args) -> None:
     try:
         last_report = 0.0
         while not (out / "truth.npz").exists():          # the simulator writes it when it is done
-            rclpy.spin_once(node, timeout_sec=0.05)
+            executor.spin_once(timeout_sec=0.05)
             dead = {k: v for k, v in launched.dead().items() if not (killed and k == f"agent_{kill[0]}")}
             if dead:
                 _fail(f"{', '.join(dead)} stopped (exit {list(dead.values())}); logs in {out / 'logs'}")
@@ -138,11 +148,12 @@ def cmd_closed_loop(args) -> None:
                 print(f"closed-loop: {recorder.com_twists}/{steps} samples, {now - t0:.0f} s", flush=True)
         end = time.monotonic() + 2.0
         while time.monotonic() < end:                # the last estimates and commands
-            rclpy.spin_once(node, timeout_sec=0.05)
+            executor.spin_once(timeout_sec=0.05)
         elapsed = time.monotonic() - t0
         cpu1 = launched.cpu_seconds()
     finally:
         launched.stop()
+        executor.shutdown()
         node.destroy_node()
         rclpy.try_shutdown()
     _write_raw(out / "bag", recorder.messages)

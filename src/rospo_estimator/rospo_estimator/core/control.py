@@ -501,6 +501,11 @@ class ReferenceFollower:
         self._last: tuple[int, tuple[float, float], float] | None = None
         self.value = Reference()
 
+    @property
+    def newest_ns(self) -> int | None:
+        """The stamp of the newest reference sample taken, None before the first."""
+        return None if self._last is None else self._last[0]
+
     def update(self, stamp_ns: int, velocity: tuple[float, float], omega: float) -> Reference:
         last = self._last
         if last is not None and stamp_ns <= last[0]:

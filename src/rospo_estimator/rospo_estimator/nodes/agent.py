@@ -198,6 +198,18 @@ class AgentNode(Node):
         v, w = (msg.twist.linear.x, msg.twist.linear.y), msg.twist.angular.z
         if math.isfinite(v[0] + v[1] + w):
             self.reference.update(to_ns(msg.header.stamp), v, w)
+            if self.mode == "lockstep":
+                self._advance()
+
+    def _reference_behind(self, stamp_ns: int) -> bool:
+        """Lockstep with the law on: once a reference stream has come, sample k waits for the
+        reference of stamp k. It comes on its own topic, and under CPU load the executor took the
+        input first: the law then ran on the reference of k-1, and the graph left the in-process
+        loop by 4e-5 m/s. Before any reference the robots excite, which needs none."""
+        if self.controller is None:
+            return False
+        newest = self.reference.newest_ns
+        return newest is not None and newest < stamp_ns
 
     def _on_exchange(self, j: int, raw: bytes) -> None:
         message = exchange_from_raw(raw)
@@ -235,6 +247,8 @@ class AgentNode(Node):
                 inbox = {}
             else:
                 if any(k - 1 not in box for box in self._inbox.values()):
+                    return
+                if self._reference_behind(self._ready[0].stamp_ns):
                     return
                 inbox = {}
                 for j, box in self._inbox.items():
