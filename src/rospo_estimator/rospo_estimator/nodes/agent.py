@@ -84,6 +84,7 @@ class AgentNode(Node):
             raise SystemExit(f"agent {agent_id}: estimate_rate must be positive, or 0 for every sample")
         self._estimate_period_ns = int(1e9 / estimate_rate) if estimate_rate > 0 and self.mode == "live" else 0
         self._published_stamp: int | None = None
+        self._stepped_stamp: int | None = None      # the stamp of the last sample stepped
         self._held: object | None = None         # the newest estimate, while not yet published
         self.agent_id = agent_id
         self._twists: dict[int, tuple[float, float]] = {}            # stamp -> contact velocity
@@ -202,14 +203,16 @@ class AgentNode(Node):
                 self._advance()
 
     def _reference_behind(self, stamp_ns: int) -> bool:
-        """Lockstep with the law on: once a reference stream has come, sample k waits for the
-        reference of stamp k. It comes on its own topic, and under CPU load the executor took the
-        input first: the law then ran on the reference of k-1, and the graph left the in-process
-        loop by 4e-5 m/s. Before any reference the robots excite, which needs none."""
+        """Lockstep with the law on: while the reference comes on the samples' stamps (it did
+        for the last sample), sample k waits for the reference of stamp k. It comes on its own
+        topic, and under CPU load the executor took the input first: the law then ran on the
+        reference of k-1, and the graph left the in-process loop by 4e-5 m/s. A reference on
+        other stamps (a user's, at its own rate) holds nothing up, and before any reference the
+        robots excite, which needs none."""
         if self.controller is None:
             return False
         newest = self.reference.newest_ns
-        return newest is not None and newest < stamp_ns
+        return newest is not None and newest == self._stepped_stamp and newest < stamp_ns
 
     def _on_exchange(self, j: int, raw: bytes) -> None:
         message = exchange_from_raw(raw)
@@ -256,6 +259,7 @@ class AgentNode(Node):
                     for old in [s for s in box if s < k - 1]:
                         del box[old]
             sample = self._ready.popleft()
+            self._stepped_stamp = sample.stamp_ns
             self._check_rate(sample.stamp_ns)
             if self._trace is not None:
                 self._trace.write(trace_line(sample, inbox, self._kept_inputs))
