@@ -77,6 +77,7 @@ def cmd_closed_loop(args) -> None:
     from rospo_bringup.launcher import Launched
     from rospo_estimator import closed_loop as cl
     from rospo_estimator.cli.ros import _parse_kill, _write_raw
+    from rospo_estimator.nodes.util import fast_executor
     from rospo_estimator.sim.generator import by_name
 
     try:
@@ -118,13 +119,7 @@ def cmd_closed_loop(args) -> None:
     # The events executor: with the default one the recorder (some 20 topics a sample) fell
     # behind under CPU load, beyond the publishers' lockstep depth, and the bag lost a third of
     # the run (4660-5288 of 7001 samples with two busy loops).
-    try:
-        from rclpy.experimental import EventsExecutor
-        executor = EventsExecutor()
-    except ImportError:
-        from rclpy.executors import SingleThreadedExecutor
-        executor = SingleThreadedExecutor()
-    executor.add_node(node)
+    executor = fast_executor(node)
     launched = Launched(specs, out / "logs")
     t0 = time.monotonic()
     cpu0 = launched.cpu_seconds()

@@ -20,6 +20,7 @@ from rospo_estimator.histogram import LogHistogram
 from rospo_estimator.io import bags
 from rospo_estimator.nodes import qos
 from rospo_estimator.nodes.convert import estimate_from_raw, estimate_head_from_raw
+from rospo_estimator.nodes.util import fast_executor
 
 GIVE_UP_S = 20.0   # lockstep: no agent progressed for this long, something is broken
 
@@ -94,13 +95,7 @@ class Player(Node):
                 self.create_subscription(message_class(msgtype), topic,
                                          lambda raw, t=topic, m=msgtype: self._on_raw(t, m, raw),
                                          qos.estimate_qos(), raw=True)
-        try:
-            from rclpy.experimental import EventsExecutor
-            self.executor_ = EventsExecutor()
-        except ImportError:
-            from rclpy.executors import SingleThreadedExecutor
-            self.executor_ = SingleThreadedExecutor()
-        self.executor_.add_node(self)
+        self.executor_ = fast_executor(self)
 
     def _graph_topics(self):
         out = [(f"/agent_{a}/{name}", kind) for a in self.agents for name, kind in (

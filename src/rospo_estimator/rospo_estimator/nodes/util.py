@@ -58,8 +58,10 @@ def parameter_from_args(args, name: str):
     return found
 
 
-def spin(node, on_idle=None) -> None:
-    """Spin with the events executor's spin_once loop (its spin() hangs in these wheels)."""
+def fast_executor(node):
+    """The events executor (several times faster per message than the default one), with
+    `node` added; the single-threaded one where rclpy has none. Spin it with spin_once: its
+    spin() hangs in these wheels."""
     try:
         from rclpy.experimental import EventsExecutor
         executor = EventsExecutor()
@@ -67,6 +69,12 @@ def spin(node, on_idle=None) -> None:
         from rclpy.executors import SingleThreadedExecutor
         executor = SingleThreadedExecutor()
     executor.add_node(node)
+    return executor
+
+
+def spin(node, on_idle=None) -> None:
+    """Spin with the events executor's spin_once loop (its spin() hangs in these wheels)."""
+    executor = fast_executor(node)
     try:
         while rclpy.ok() and not _STOP:
             executor.spin_once(timeout_sec=0.1)
