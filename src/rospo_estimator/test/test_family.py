@@ -183,3 +183,18 @@ def test_a_value_is_published_only_with_a_std_within_the_share_of_the_targets_an
             assert math.dist(e.z_c, traj.z_c[k]) < 0.02, (a, traj.t[k], math.dist(e.z_c, traj.z_c[k]))
             shown += 1
     assert shown > 0.4 * n * len(traj.t)          # and published for most of the run
+
+
+def test_at_500_hz_z_c_turns_with_a_frame_that_does_not_pass_on_the_edges_noise():
+    """Four robots on a star at 500 Hz, lab noise, the CoM 34 cm off: the body frame was
+    pulled towards its edge's measured direction with a gain of 0.1 per sample, a time
+    constant of 20 ms at this rate, and the direction's noise turned every published z_C
+    with it: 2.0 mm off (RMS, last third, worst robot) against the oracle's 0.39 mm, nearly
+    all of it across z_C. With the gain of a Kalman filter against the direction's own
+    noise (0.005 a sample here, at most the 0.1 of before), 0.79 mm."""
+    scores = judge(scenario(27010, noise="lab"))
+    assert scores["n"] == 4 and scores["rate_hz"] == 500.0 and scores["com_offset_m"] > 0.3
+    assert scores["z_c"]["ready_last_third"] == 1.0
+    assert scores["z_c"]["rms_last_third"] < 2.5 * scores["oracle"]["z_c"], (scores["z_c"], scores["oracle"])
+    for q in ("mass", "inertia"):
+        assert scores[q]["rms_last_third"] < 0.01, (q, scores[q])

@@ -40,7 +40,10 @@ _DEPARTURE_TIMEOUTS = 4
 _TURN_MEMORY = 10.0   # s of the robot's own integrated rotation kept, to carry edges over gaps ...
 _TURN_BRIDGE = 1.0    # ... in which it may have missed its own samples for this long, s
 _FRAME_SPEED = 3.0    # the body frame follows its edge fully above this many direction thresholds ...
-_FRAME_GAIN = 0.1     # ... with this gain per sample
+# ... with the gain of a Kalman filter whose rate errs by this much (rad/s) against its
+# direction's noise (see _body_frame), at most the gain per sample below
+_FRAME_RATE_ERROR = 0.1
+_FRAME_GAIN = 0.1
 # Channels of the agreement average after the three of stages 7-8: weights and weighted values.
 # z_C is not among them: it turns with the load, and an average consensus of a rotating vector
 # lags it by several centimetres on slow graphs, while every robot's own z_C is already close.
@@ -819,7 +822,8 @@ class AgentEstimator:
         """A unit vector turning with the load at the previous sample (the time the rate
         describes). A complementary filter: turned on by omega every sample, and pulled towards
         the frame edge's direction (body-fixed, stage 2; see _direction_at_frame_time), the
-        more the faster that edge's ends move apart: near omega = 0 its direction is mostly noise."""
+        more the less noisy that direction is, and the faster that edge's ends move apart:
+        near omega = 0 its direction is mostly noise."""
         frame_edge = self._frame_edge
         if frame_edge is None:
             raise RuntimeError("the body frame is asked for before its edge is chosen")
@@ -842,7 +846,16 @@ class AgentEstimator:
             self._frame = measured
             return measured
         fx, fy = turned
-        weight = _FRAME_GAIN * min(1.0, (edge.speed / (_FRAME_SPEED * self.params.direction_threshold)) ** 2)
+        # The gain of a steady Kalman filter whose prediction (omega) errs by _FRAME_RATE_ERROR
+        # and whose measurement by the direction's noise, ts sigma_omega / sigma_theta, at most
+        # _FRAME_GAIN. The fixed 0.1 alone (20 ms at 500 Hz) passed the direction's noise on to
+        # every z_C: 2.0 mm off against the oracle's 0.39 (CoM 34 cm off, lab noise); with
+        # lab noise the gain is now 0.005 at 500 Hz, 0.08 at 100 Hz. Without the cap, noise-free
+        # runs at 50 Hz came out worse (J 0.006 -> 0.08 %): where the direction is all but
+        # exact, what is left of its error is the edge filter's lag, not noise.
+        noise = edge.direction_noise
+        weight = min(_FRAME_GAIN, self.params.sample_time * self._gap * _FRAME_RATE_ERROR / noise) \
+            * min(1.0, (edge.speed / (_FRAME_SPEED * self.params.direction_threshold)) ** 2)
         fx += weight * (measured[0] - fx)
         fy += weight * (measured[1] - fy)
         norm = math.hypot(fx, fy)

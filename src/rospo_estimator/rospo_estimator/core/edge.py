@@ -38,6 +38,7 @@ class EdgeEstimator:
         self.excited = False                   # |z_ij dot| above threshold at the last sample
         self.speed = 0.0                       # |z_ij dot| at the last sample, m/s
         self._noise2 = 0.0                     # variance of z_ij dot's noise per axis, (m/s)^2
+        self._innovation2 = 0.0                # mean square of measured - predicted direction, rad^2
         self.omega = 0.0                       # omega from this edge, rad/s
         self.length = math.nan                 # signed length L, m
         self.settled = False
@@ -59,6 +60,13 @@ class EdgeEstimator:
     def ready(self) -> bool:
         """The edge has a length and a signed direction: its rate and position mean something."""
         return self.signed and not math.isnan(self.length)
+
+    @property
+    def direction_noise(self) -> float:
+        """The standard deviation of one sample's measured direction about the one predicted
+        by the rate, rad (inf before any): its noise, without the motion that z_ij dot's own
+        sample-to-sample changes hold (at 100 Hz without noise, most of them)."""
+        return math.sqrt(self._innovation2) if self._innovation2 > 0.0 else math.inf
 
     @property
     def position(self) -> Vec | None:
@@ -132,6 +140,9 @@ class EdgeEstimator:
             else:
                 if mx * predicted[0] + my * predicted[1] < 0.0:
                     mx, my = -mx, -my
+                if samples == 1:
+                    ix, iy = mx - predicted[0], my - predicted[1]
+                    self._innovation2 += _NOISE_GAIN * (ix * ix + iy * iy - self._innovation2)
                 # Weighted by the sample's signal to noise: near the floor a direction is worth little.
                 gain = self.gain * (1.0 - (floor / speed) ** 2)
                 gx = predicted[0] + gain * (mx - predicted[0])
