@@ -140,13 +140,13 @@ class EdgeEstimator:
             else:
                 if mx * predicted[0] + my * predicted[1] < 0.0:
                     mx, my = -mx, -my
+                ix, iy = mx - predicted[0], my - predicted[1]         # the innovation
                 if samples == 1:
-                    ix, iy = mx - predicted[0], my - predicted[1]
                     self._innovation2 += _NOISE_GAIN * (ix * ix + iy * iy - self._innovation2)
                 # Weighted by the sample's signal to noise: near the floor a direction is worth little.
                 gain = self.gain * (1.0 - (floor / speed) ** 2)
-                gx = predicted[0] + gain * (mx - predicted[0])
-                gy = predicted[1] + gain * (my - predicted[1])
+                gx = predicted[0] + gain * ix
+                gy = predicted[1] + gain * iy
                 norm = math.hypot(gx, gy)
                 self.direction = (gx / norm, gy / norm)
             measured = (mx, my)
