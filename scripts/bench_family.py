@@ -65,10 +65,13 @@ def summarize(rows, label) -> list[str]:
     for q in QUANTITIES:
         dec = np.median([r[q]["rms_last_third"] if math.isfinite(r[q]["rms_last_third"]) else np.inf for r in rows])
         ora = np.median([r["oracle"][q] for r in rows])
+        causal = [r["oracle_causal"][q] for r in rows if "oracle_causal" in r]     # (older JSON: none)
+        causal = np.median(causal) if causal else math.nan
         settle = [r[q]["settle_s"] for r in rows if math.isfinite(r[q]["settle_s"])]
         honesty = [r[q].get("error_per_std", math.nan) for r in rows]
         honesty = [h for h in honesty if math.isfinite(h)]
-        ratios.append(f"{q}: oracle med {_fmt(q, ora)}, ratio {dec / ora if ora > 0 else math.inf:5.2f}, "
+        ratios.append(f"{q}: oracle med {_fmt(q, ora)}, ratio {dec / ora if ora > 0 else math.inf:5.2f} "
+                      f"(causal oracle {dec / causal if causal > 0 else math.nan:4.2f}), "
                       f"settle med {np.median(settle) if settle else math.nan:5.1f}s, "
                       f"|err|/std med {np.median(honesty) if honesty else math.nan:4.2f}")
     lines.append(f"{'':30s}" + "; ".join(ratios))

@@ -92,7 +92,8 @@ def centralized_fit(t: np.ndarray, v_i: np.ndarray, f_i: np.ndarray, p_i: np.nda
 
 def oracle_errors(traj, last_third: bool = True, layout: str = "velocities") -> dict:
     """The oracle on a simulated Trajectory's measured signals, scored against its truth; the
-    contact layout from the measured velocities (what the robots see) or from "mocap"."""
+    contact layout from the measured velocities (what the robots see) or from "mocap". One fit
+    of the whole run: at every sample of the last third it knows the samples still to come."""
     from rospo_estimator.sim.platform import measured_forces
     m = traj.measured
     if layout not in ("velocities", "mocap"):
@@ -105,3 +106,23 @@ def oracle_errors(traj, last_third: bool = True, layout: str = "velocities") -> 
     zc_err = np.linalg.norm(fit["z_c"][tail] - traj.z_c[tail], axis=1)
     return {"mass": abs(fit["mass"] / sc.mass - 1.0), "inertia": abs(fit["inertia"] / sc.inertia - 1.0),
             "z_c": float(math.sqrt(np.mean(zc_err ** 2)))}
+
+
+def causal_oracle_errors(traj, points: int = 6) -> dict:
+    """The oracle as the robots could run it: at `points` times through the last third, one
+    fit of the samples up to then (layout too), scored at that time; the RMS over those
+    times, as the robots' errors are (oracle_errors' single fit of the whole run sees the
+    future, and its one value can fall near the truth by chance)."""
+    from rospo_estimator.sim.platform import measured_forces
+    m = traj.measured
+    sc = traj.scenario
+    f_i = measured_forces(traj)
+    n = len(traj.t)
+    errors: dict[str, list[float]] = {"mass": [], "inertia": [], "z_c": []}
+    for k in np.linspace(2 * n // 3, n, points).astype(int):
+        t = traj.t[:k]
+        fit = centralized_fit(t, m["v_i"][:k], f_i[:k], layout_from_velocities(t, m["v_i"][:k]))
+        errors["mass"].append(fit["mass"] / sc.mass - 1.0)
+        errors["inertia"].append(fit["inertia"] / sc.inertia - 1.0)
+        errors["z_c"].append(float(np.linalg.norm(fit["z_c"][-1] - traj.z_c[k - 1])))
+    return {q: float(math.sqrt(np.mean(np.square(e)))) for q, e in errors.items()}

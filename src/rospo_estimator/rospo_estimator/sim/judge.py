@@ -12,7 +12,7 @@ from rospo_estimator.core.messages import CONVERGED_INERTIA, CONVERGED_MASS, CON
 from rospo_estimator.core.network import NetworkRunner
 from rospo_estimator.core.params import EstimatorParams
 from rospo_estimator.evaluation import BANDS
-from rospo_estimator.oracle import oracle_errors
+from rospo_estimator.oracle import causal_oracle_errors, oracle_errors
 from rospo_estimator.sim.inputs import agent_samples
 from rospo_estimator.sim.platform import PlatformSimulator
 from rospo_estimator.sim.scenario import Scenario
@@ -47,7 +47,7 @@ def judge(sc: Scenario, **params) -> dict:
     out = {"name": sc.name, "seed": sc.seed, "n": n, "rate_hz": sc.rate_hz, "graph": sc.graph_kind,
            "noise": sc.noise_class, "friction": sc.friction.label, "operator": sc.operator.style,
            "mass_kg": sc.mass, "com_offset_m": sc.com_offset, "oracle": oracle_errors(traj),
-           "oracle_mocap": oracle_errors(traj, layout="mocap")}
+           "oracle_mocap": oracle_errors(traj, layout="mocap"), "oracle_causal": causal_oracle_errors(traj)}
     target = TARGETS[sc.noise_class]
     for i, (q, (err, tgt, wrong)) in enumerate(zip(("mass", "inertia", "z_c"), zip(errors.values(), target, WRONG))):
         t_err = err[tail]
