@@ -6,7 +6,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from rospo_estimator.oracle import oracle_errors
+from rospo_estimator.oracle import causal_oracle_errors, oracle_errors
 from rospo_estimator.sim.generator import FRICTION_CLASSES, GRAPH_KINDS, NOISE_CLASSES, scenario
 from rospo_estimator.sim.judge import judge
 from rospo_estimator.sim.operator import Reference
@@ -75,6 +75,8 @@ def test_the_oracle_recovers_the_load_from_exact_signals():
     for layout in ("velocities", "mocap"):
         err = oracle_errors(traj, layout=layout)
         assert err["mass"] < 0.01 and err["inertia"] < 0.01 and err["z_c"] < 0.002, (layout, err)
+    err = causal_oracle_errors(traj)       # fitted at times in the last third, on what came by then
+    assert err["mass"] < 0.01 and err["inertia"] < 0.01 and err["z_c"] < 0.002, err
 
 
 @pytest.mark.parametrize("seed, noise", [(14, "none"), (4, "none"), (13, "lab"), (18, "lab")])
@@ -198,3 +200,17 @@ def test_at_500_hz_z_c_turns_with_a_frame_that_does_not_pass_on_the_edges_noise(
     assert scores["z_c"]["rms_last_third"] < 2.5 * scores["oracle"]["z_c"], (scores["z_c"], scores["oracle"])
     for q in ("mass", "inertia"):
         assert scores[q]["rms_last_third"] < 0.01, (q, scores[q])
+
+
+def test_v_c_noise_at_the_mass_windows_ends_does_not_bias_the_mass():
+    """Eight robots on a ring at 50 Hz, lab noise: each robot's v_C carries its own
+    motion-capture noise into stage 11 as a regressor, which took m 0.29 % low with a std
+    that claimed half that (|error| / std 1.8), whatever the length of the run. Through a
+    moving average of v_C and the force alike, 0.14 %, within the causal oracle's 0.19 %
+    (the centralized fit of every robot's velocities up to each time)."""
+    scores = judge(scenario(28026, noise="lab"))
+    assert scores["n"] == 8 and scores["rate_hz"] == 50.0
+    mass = scores["mass"]
+    assert mass["ready_last_third"] == 1.0
+    assert mass["rms_last_third"] < 1.2 * scores["oracle_causal"]["mass"], (mass, scores["oracle_causal"])
+    assert mass["error_per_std"] < 1.5, mass

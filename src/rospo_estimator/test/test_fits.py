@@ -113,10 +113,13 @@ def test_rotation_uncertainty_covers_the_error_under_noise():
     assert inside >= 6
 
 
-def test_mass_fit_with_friction_and_without():
+@pytest.mark.parametrize("smoothing", [1, 10])
+def test_mass_fit_with_friction_and_without(smoothing):
+    """Also through the moving average of v_C and every integrand alike: it commutes with the
+    law, and lags nothing."""
     m, beta, fc = 5.35, 1.5, 0.4
     for friction in (0.0, 1.0):
-        est = MassFit(TS, 300, 2, math.inf, "auto")
+        est = MassFit(TS, 300, 2, math.inf, "auto", smoothing=smoothing)
         v = [0.1, 0.0]
         for k in range(9000):
             t = k * TS
@@ -160,6 +163,35 @@ def test_mass_std_is_neither_over_nor_under_confident(noise):
     median = 0.5 * (ratios[5] + ratios[6])
     assert 0.25 < median < 1.5, ratios
     assert sum(r <= 2.0 for r in ratios) >= 9, ratios
+
+
+def gently_pushed_mass(seed, smoothing, velocity_noise=0.005, m=5.35, seconds=60.0):
+    """(relative error, relative std) of a mass fit on a load whose velocity changes by a few
+    cm/s over a window, told v_C with a motion-capture lab's noise."""
+    rng = random.Random(seed)
+    est = MassFit(TS, 300, 2, math.inf, "none", smoothing=smoothing)
+    v = [0.1, 0.0]
+    for k in range(int(seconds / TS)):
+        t = k * TS
+        f = (0.3 * (math.sin(0.7 * t) + math.sin(2.1 * t)), 0.45 * math.cos(0.5 * t + 0.3 * seed))
+        for i in (0, 1):
+            v[i] += TS * f[i] / m
+        est.step((v[0] + rng.gauss(0, velocity_noise), v[1] + rng.gauss(0, velocity_noise)), f)
+    return est.mass / m - 1.0, est.mass_std / m
+
+
+def test_noise_on_v_c_does_not_bias_the_mass_low():
+    """v_C is a regressor: its noise at a window's ends takes m low by m var(noise) / var(Delta
+    v_C), however long the run (0.3 % here, twice the std the fit claims). Through a moving
+    average of v_C and the force alike (10 samples) the bias shrinks tenfold, and the std,
+    counting how the averaged ends' noise is shared by neighbouring rows, still covers the error."""
+    plain = [gently_pushed_mass(seed, 1) for seed in range(6)]
+    smoothed = [gently_pushed_mass(seed, 10) for seed in range(6)]
+    assert all(err < 0.0 for err, _ in plain) and sum(err for err, _ in plain) / 6 < -0.002, plain
+    assert abs(sum(err for err, _ in smoothed) / 6) < 0.001, smoothed
+    ratios = sorted(abs(err) / std for err, std in smoothed)
+    assert 0.2 < 0.5 * (ratios[2] + ratios[3]) < 1.5, ratios
+    assert sum(r <= 2.5 for r in ratios) >= 5, ratios
 
 
 def test_mass_rows_weighted_by_how_well_z_c_was_known():

@@ -109,7 +109,8 @@ class AgentEstimator:
                           p.rotation_friction, solve_every, p.friction_f_critical, p.pool_rotation)
         self.rotation: RotationFit | None = None
         self.mass = MassFit(p.sample_time, p.samples(p.mass_window), stride, p.mass_memory, p.mass_friction,
-                            solve_every, p.friction_f_critical, p.mass_row_com_std)
+                            solve_every, p.friction_f_critical, p.mass_row_com_std,
+                            p.samples(p.mass_smoothing))
         self._wrench_history: deque[tuple[tuple[float, float], float]] = deque(maxlen=max(2, p.fit_input_delay + 1))
         self._frame_edge: int | None = None   # the neighbour whose edge direction is the body frame
         self._frame = (1.0, 0.0)

@@ -31,19 +31,22 @@ class Fit:
 class NestedLeastSquares:
     def __init__(self, dimension: int, models: tuple[int, ...], memory_rows: float,
                  rows_per_window: float, f_critical: float = 10.0, ridge: float = 1e-6,
-                 min_gain: float = 0.05, batch: int = 1, interleave: int = 0):
+                 min_gain: float = 0.05, batch: int = 1, interleave: int = 0, end_rows: float = 1.0):
         """memory_rows: time constant of the forgetting, in rows (inf: none). rows_per_window:
         how many rows of one equation share most of their data (overlapping windows), which the
         covariance and the selection test must not count as independent. interleave: rows come
         in groups of this many equations (x and y), and the covariance tells the noise at the
         windows' ends from the rest by differencing a row with the one `interleave` back
-        (_noise_variance); 0: all of the residual counts rows_per_window times."""
+        (_noise_variance); 0: all of the residual counts rows_per_window times. end_rows: over
+        how many rows of one equation the noise at the windows' ends is shared (the moving
+        average of moving_average.py spans this many; 1: none)."""
         if sorted(set(models)) != list(models) or models[-1] > dimension or models[0] < 1:
             raise ValueError(f"models must be increasing column counts up to {dimension}, got {models}")
         self.p = dimension
         self.models = models
         self.forget = math.exp(-1.0 / memory_rows) if math.isfinite(memory_rows) else 1.0
         self.kappa = max(1.0, rows_per_window)
+        self.end_rows = max(1.0, end_rows)
         self.f_critical = f_critical
         self.ridge = ridge
         self.min_gain = min_gain
@@ -210,12 +213,19 @@ class NestedLeastSquares:
         counts once. Counting all of it kappa times made the mass std 4-6 times too large
         (median |error| / std 0.06-0.17 over the family). Neighbouring rows share all of the first
         part but for 1/kappa of it and none of the second, so half the variance of their
-        difference is the second part's (and a little of the first: on the safe side)."""
+        difference is the second part's (and a little of the first: on the safe side).
+
+        Where the ends are a moving average over r = end_rows rows, neighbouring rows share all
+        of their ends' noise but 1/r of it: half their difference's variance is a row's end
+        noise over r, and that noise counts r times (r^2 in all). Left out, a v_C averaged
+        over 0.1 s gave a mass std four times its error (median |error| / std 0.25)."""
         kappa = self.kappa
         if not own or self.dcount <= 1.0 or kappa <= 1.0:
             return kappa * row_variance
-        end_variance = min(row_variance, 0.5 * _residual_sum(self.da, self.db, self.dyy, theta, q) / self.dcount)
-        return end_variance + kappa * (row_variance - end_variance)
+        r = self.end_rows
+        end_variance = min(row_variance,
+                           r * 0.5 * _residual_sum(self.da, self.db, self.dyy, theta, q) / self.dcount)
+        return r * end_variance + kappa * (row_variance - end_variance)
 
     def solve(self, sums: list[float] | None = None) -> Fit | None:
         """The smallest model the data do not reject in favour of a larger one; None before

@@ -5,12 +5,18 @@ Over a window [t-W, t], per axis,
 is linear in (m, beta, F_c), with s(v) = tanh(|v|/eps) v/|v|. The thesis fitted one-step
 differences of v_C, which noise makes badly conditioned, and its mass never settled because of
 wheel friction. Friction columns enter only when the data call for them (`least_squares.py`).
+
+v_C is a regressor, and its noise at a window's two ends biases m low (errors in variables: m
+times var(Delta v_C) / (var + the noise's)), by 0.1-0.3 % with a motion-capture lab's few mm/s
+against the velocity changes of a few seconds. Both sides of the law are therefore taken
+through one moving average of `smoothing` samples (`moving_average.py`): the ends' noise
+shrinks by that many times, and nothing lags, since the force is averaged alike.
 """
 import math
 
-
 from rospo_estimator.core.friction import SPEED_EPS, smooth_sign
 from rospo_estimator.core.least_squares import Fit, NestedLeastSquares
+from rospo_estimator.core.moving_average import MovingAverage
 from rospo_estimator.core.windowed import WindowedIntegrals
 
 # Column counts of the candidate models: m; then viscous; then Coulomb.
@@ -20,15 +26,18 @@ MODELS = {"none": (1,), "viscous": (2,), "viscous_coulomb": (3,), "auto": (1, 2,
 class MassFit:
     def __init__(self, sample_time: float, window_samples: int, stride: int, memory: float,
                  friction: str = "auto", solve_every: int = 5, f_critical: float = 10.0,
-                 com_std_floor: float = 0.006):
+                 com_std_floor: float = 0.006, smoothing: int = 1):
+        """smoothing: samples of the moving average taken of v_C and of every integrand."""
         self.ts = sample_time
+        self.smoothing = MovingAverage(8, smoothing)      # of (vx, vy) and the six increments
         self.com_std_floor = com_std_floor
         # Two rows (x and y) per window. The rows that share a window's data are those of one
         # axis: x's noise is not y's, so a window holds two independent equations.
         self.ls = NestedLeastSquares(3, MODELS[friction],
                                      memory_rows=2 * memory / (sample_time * stride),
                                      rows_per_window=window_samples / stride, f_critical=f_critical,
-                                     batch=2 * solve_every, interleave=2)
+                                     batch=2 * solve_every, interleave=2,
+                                     end_rows=max(1, smoothing) / max(1, stride))
         self.window = WindowedIntegrals(6, window_samples, stride)
         self._last: tuple[float, float, float, float] | None = None
 
@@ -36,6 +45,7 @@ class MassFit:
         self.window.reset()
         self.ls.gap()
         self._last = None
+        self.smoothing.reset()
 
     def step(self, velocity, force, samples: int = 1, com_std: float = 0.0) -> None:
         """v_C at the end of an interval over which the net force was held; com_std, the
@@ -57,9 +67,11 @@ class MassFit:
             return
         h = self.ts * samples
         half = 0.5 * h
-        row = self.window.push((vx, vy, com_std), (h * force[0], h * force[1], half * (last[0] + vx),
-                                                   half * (last[1] + vy), half * (last[2] + now[2]),
-                                                   half * (last[3] + now[3])))
+        smooth = self.smoothing.push((vx, vy, h * force[0], h * force[1], half * (last[0] + vx),
+                                      half * (last[1] + vy), half * (last[2] + now[2]), half * (last[3] + now[3])))
+        if smooth is None:
+            return
+        row = self.window.push((smooth[0], smooth[1], com_std), smooth[2:])
         if row is None:
             return
         (dvx, dvy, d_std), (fx, fy, wx, wy, sx, sy) = row

@@ -16,7 +16,7 @@ import sys
 from pathlib import Path
 
 # The per-sample path of the estimator, leaves first. Not here: the runners, the control law.
-COMPILED_MODULES = ("planar", "friction", "params", "graph", "windowed", "arrival_lag", "least_squares",
+COMPILED_MODULES = ("planar", "friction", "params", "graph", "windowed", "moving_average", "arrival_lag", "least_squares",
                     "rotation_fit", "mass_fit", "edge", "centroid", "average_consensus",
                     "messages", "degradation", "steady", "rate_prediction", "agent")
 GROUP = "rospo_core__mypyc"             # the shared library mypyc puts every module's code in

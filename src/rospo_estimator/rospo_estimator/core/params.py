@@ -60,6 +60,9 @@ class EstimatorParams:
     # Stage 11's rows carry the error of the z_C that v_C was computed with: a row whose z_C
     # std was above this (m) is weighted down by (this / std)^2 (inf: every row alike).
     mass_row_com_std: float = 0.006
+    # Stage 11 takes v_C, and every integrand with it, through one moving average this long,
+    # s: v_C's noise at a window's ends would bias m low (mass_fit.py, moving_average.py).
+    mass_smoothing: float = 0.1
     # One row every fit_row_period s, one solve every fit_solve_period s.
     fit_row_period: float = 0.02
     fit_solve_period: float = 0.1
@@ -110,8 +113,8 @@ class EstimatorParams:
             if getattr(self, name) not in FRICTION_MODELS:
                 raise ValueError(f"{name} must be one of {FRICTION_MODELS}, got {getattr(self, name)!r}")
         for name in ("com_hold_time", "rotation_window", "mass_window", "rotation_memory", "mass_memory",
-                     "mass_row_com_std", "fit_row_period", "fit_solve_period", "publish_steady_relative",
-                     "publish_steady_com", "publish_std_share"):
+                     "mass_row_com_std", "mass_smoothing", "fit_row_period", "fit_solve_period",
+                     "publish_steady_relative", "publish_steady_com", "publish_std_share"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be positive, got {getattr(self, name)}")
         if self.consensus_order < 0:

@@ -1,0 +1,52 @@
+"""A moving average of several signals at once, against errors in variables in stage 11.
+
+Stage 11 regresses v_C's change over a window on integrals of the net force. Noise on v_C at
+the window's two ends biases the fitted mass towards zero, and more data do not take it away.
+A moving average taken alike of v_C and of every integrand commutes with the linear law
+(m d/dt mean(v_C) = mean(f) - ...), so the fit stays exact on exact data while the ends' noise
+shrinks by the average's length. (Stage 9's rate comes out of filters already: the same average
+there took the median J error from 0.26 to 0.28 %, lab seeds 28000-28029, and is not used.)
+"""
+import math
+from collections import deque
+
+
+class MovingAverage:
+    def __init__(self, size: int, samples: int):
+        self.size = size
+        self.samples = max(1, int(samples))
+        self._recent: deque = deque()
+        self._sums = [0.0] * size
+        self._since_exact = 0
+
+    def reset(self) -> None:
+        """A gap: the average starts again."""
+        self._recent.clear()
+        self._since_exact = 0
+
+    def push(self, values) -> tuple | None:
+        """The mean of the last `samples` values; None until that many came since the last
+        reset (a shorter average would not be one filter throughout a fit's window). Running
+        sums, summed anew once every `samples` pushes so that rounding does not build up."""
+        b = self.samples
+        if b == 1:
+            return tuple(values)
+        recent = self._recent
+        recent.append(values)
+        if len(recent) > b:
+            old = recent.popleft()
+            self._since_exact += 1
+            if self._since_exact >= b:
+                self._since_exact = 0
+                sums = [math.fsum(v[i] for v in recent) for i in range(self.size)]
+            else:
+                sums = [s + v - o for s, v, o in zip(self._sums, values, old)]
+        elif len(recent) == 1:
+            sums = list(values)
+        else:
+            sums = [s + v for s, v in zip(self._sums, values)]
+        self._sums = sums
+        if len(recent) < b:
+            return None
+        scale = 1.0 / b
+        return tuple(scale * s for s in sums)
