@@ -137,20 +137,23 @@ def test_mass_fit_with_friction_and_without(smoothing):
             assert est.fit.columns == 1 and est.friction == (0.0, 0.0)
 
 
-def pushed_mass(seed, velocity_noise=0.0, force_noise=0.0, seconds=60.0, m=5.35):
-    """A mass fit on a load under a rich push, told v_C with white noise of velocity_noise (m/s)
-    and the net force with white noise of force_noise (N), per sample."""
+def pushed_mass(seed, velocity_noise=0.0, force_noise=0.0, seconds=60.0, m=5.35, push=(2.0, 1.0, 1.5),
+                smoothing=1):
+    """(relative error, relative std) of a mass fit on a load under a rich push (amplitudes of
+    its three tones, N), told v_C with white noise of velocity_noise (m/s) and the net force
+    with white noise of force_noise (N), per sample."""
     rng = random.Random(seed)
-    est = MassFit(TS, 300, 2, math.inf, "none")
+    est = MassFit(TS, 300, 2, math.inf, "none", smoothing=smoothing)
     v = [0.1, 0.0]
+    a, b, c = push
     for k in range(int(seconds / TS)):
         t = k * TS
-        f = (2.0 * math.sin(0.7 * t) + 1.0 * math.sin(2.1 * t), 1.5 * math.cos(0.5 * t + 0.3 * seed))
+        f = (a * math.sin(0.7 * t) + b * math.sin(2.1 * t), c * math.cos(0.5 * t + 0.3 * seed))
         for i in (0, 1):
             v[i] += TS * f[i] / m                        # f held over the sample that ends at v
         est.step((v[0] + rng.gauss(0, velocity_noise), v[1] + rng.gauss(0, velocity_noise)),
                  (f[0] + rng.gauss(0, force_noise), f[1] + rng.gauss(0, force_noise)))
-    return abs(est.mass / m - 1.0), est.mass_std / m
+    return est.mass / m - 1.0, est.mass_std / m
 
 
 @pytest.mark.parametrize("noise", [{"velocity_noise": 0.005}, {"force_noise": 0.1}])
@@ -159,34 +162,20 @@ def test_mass_std_is_neither_over_nor_under_confident(noise):
     window's ends (velocities) is a sample's own and counts once; noise in the integrand
     (forces) is shared by the overlapping windows. Counting the first as the second made the
     std several times too large (median ratio 0.1 and below); not counting the second, too small."""
-    ratios = sorted(err / std for err, std in (pushed_mass(seed, **noise) for seed in range(12)))
+    ratios = sorted(abs(err) / std for err, std in (pushed_mass(seed, **noise) for seed in range(12)))
     median = 0.5 * (ratios[5] + ratios[6])
     assert 0.25 < median < 1.5, ratios
     assert sum(r <= 2.0 for r in ratios) >= 9, ratios
 
 
-def gently_pushed_mass(seed, smoothing, velocity_noise=0.005, m=5.35, seconds=60.0):
-    """(relative error, relative std) of a mass fit on a load whose velocity changes by a few
-    cm/s over a window, told v_C with a motion-capture lab's noise."""
-    rng = random.Random(seed)
-    est = MassFit(TS, 300, 2, math.inf, "none", smoothing=smoothing)
-    v = [0.1, 0.0]
-    for k in range(int(seconds / TS)):
-        t = k * TS
-        f = (0.3 * (math.sin(0.7 * t) + math.sin(2.1 * t)), 0.45 * math.cos(0.5 * t + 0.3 * seed))
-        for i in (0, 1):
-            v[i] += TS * f[i] / m
-        est.step((v[0] + rng.gauss(0, velocity_noise), v[1] + rng.gauss(0, velocity_noise)), f)
-    return est.mass / m - 1.0, est.mass_std / m
-
-
 def test_noise_on_v_c_does_not_bias_the_mass_low():
     """v_C is a regressor: its noise at a window's ends takes m low by m var(noise) / var(Delta
-    v_C), however long the run (0.3 % here, twice the std the fit claims). Through a moving
+    v_C), however long the run (0.24 % here, beyond the 0.19 % std the fit claims). Through a moving
     average of v_C and the force alike (10 samples) the bias shrinks tenfold, and the std,
     counting how the averaged ends' noise is shared by neighbouring rows, still covers the error."""
-    plain = [gently_pushed_mass(seed, 1) for seed in range(6)]
-    smoothed = [gently_pushed_mass(seed, 10) for seed in range(6)]
+    gentle = {"velocity_noise": 0.005, "push": (0.3, 0.3, 0.45)}   # v_C changes by a few cm/s a window
+    plain = [pushed_mass(seed, **gentle) for seed in range(6)]
+    smoothed = [pushed_mass(seed, smoothing=10, **gentle) for seed in range(6)]
     assert all(err < 0.0 for err, _ in plain) and sum(err for err, _ in plain) / 6 < -0.002, plain
     assert abs(sum(err for err, _ in smoothed) / 6) < 0.001, smoothed
     ratios = sorted(abs(err) / std for err, std in smoothed)
