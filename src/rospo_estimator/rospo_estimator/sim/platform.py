@@ -58,6 +58,7 @@ class PlatformSimulator:
         self._internal = [(rng.uniform(-1, 1), rng.uniform(-1, 1), rng.uniform(0.05, 0.3), rng.uniform(0, 6.3))
                           for _ in range(2 * n)] if op.internal else []
         self.reference = Reference(op, scenario.duration)
+        self._arrivals = {int(i): float(at) for i, at in scenario.arrivals}
 
     # -- physics ------------------------------------------------------------------------------
     def _friction(self, vx: float, vy: float, om: float) -> tuple[float, float, float]:
@@ -90,6 +91,8 @@ class PlatformSimulator:
         c, s = math.cos(yaw), math.sin(yaw)
         gx, gy = self.centroid_body
         zcx, zcy = c * gx - s * gy, s * gx + c * gy            # p_G - p_C, world
+        if self._arrivals and any(t < at for at in self._arrivals.values()):
+            return self._share_among_arrived(t, net, torque, c, s)
         lam = (torque - (zcx * net[1] - zcy * net[0])) / self.z_norm2
         n = len(self.body)
         out = []
@@ -98,6 +101,25 @@ class PlatformSimulator:
             out.append((net[0] / n - lam * zy, net[1] / n + lam * zx))
         if self._internal:
             out = self._add_internal(t, out, c, s)
+        return out
+
+    def _share_among_arrived(self, t: float, net, torque: float, c: float, s: float):
+        """The least-norm forces of the turrets at the load by time t (see Scenario.arrivals)
+        that give the net force and the torque about the CoM; nothing from the others."""
+        here = [i for i in range(len(self.body)) if t >= self._arrivals.get(i + 1, 0.0)]
+        gx = sum(self.body[i][0] for i in here) / len(here)
+        gy = sum(self.body[i][1] for i in here) / len(here)
+        z = {i: (self.body[i][0] - gx, self.body[i][1] - gy) for i in here}
+        norm2 = sum(x * x + y * y for x, y in z.values())
+        wx, wy = c * gx - s * gy, s * gx + c * gy              # their centroid less the CoM, world
+        lam = (torque - (wx * net[1] - wy * net[0])) / norm2
+        out = []
+        for i in range(len(self.body)):
+            if i not in z:
+                out.append((0.0, 0.0))
+                continue
+            zx, zy = c * z[i][0] - s * z[i][1], s * z[i][0] + c * z[i][1]
+            out.append((net[0] / len(here) - lam * zy, net[1] / len(here) + lam * zx))
         return out
 
     def _add_internal(self, t, forces, c, s):

@@ -72,6 +72,9 @@ class Scenario:
     # Labels of the family member this is (for reports): noise class, graph kind.
     noise_class: str = "none"
     graph_kind: str = "path"
+    # Robots that reach the load late: (turret, from 1, time s). Until then that turret pushes
+    # nothing, and the operator's wrench is shared among the others (a robot added mid-run).
+    arrivals: tuple[tuple[int, float], ...] = ()
 
     @property
     def num_turrets(self) -> int:
