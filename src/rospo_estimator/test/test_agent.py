@@ -65,6 +65,23 @@ def test_non_finite_neighbour_message_is_rejected():
     assert estimate.rejected_messages == 1
 
 
+def test_a_robot_outside_the_graph_is_taken_in_only_if_it_lists_this_one():
+    """A message from a robot that is not a neighbour: one that lists this robot among its
+    neighbours is a robot that joined (an edge from now on, and n one more); any other is
+    rejected and counted."""
+    net = NetworkRunner(GRAPH, PARAMS)
+    samples = agent_samples(simulated("rospo_ideal"))[:3]
+    net.step(samples[0])
+    theirs = net.messages[2]
+    stranger = dataclasses.replace(theirs, agent_id=9, edge_ids=(3,), edge_z=(math.nan, math.nan), edge_lag=(1,))
+    _, estimate = net.agents[1].step(samples[1][1], {2: theirs, 9: stranger})
+    assert estimate.rejected_messages == 1 and net.agents[1].neighbors == (2,) and estimate.team_size == 4
+    joiner = dataclasses.replace(stranger, sample=1, edge_ids=(1,))
+    _, estimate = net.agents[1].step(samples[2][1], {9: joiner})
+    assert estimate.rejected_messages == 1 and net.agents[1].neighbors == (2, 9) and estimate.team_size == 5
+    assert net.agents[1].joined_neighbors == 1
+
+
 def test_lone_rejected_first_sample_says_no_data():
     net = NetworkRunner(GRAPH, PARAMS)
     message, estimate = net.agents[1].step(Measurement(10, (math.nan, 0.0), (0.0, 0.0)), {})

@@ -6,7 +6,7 @@ import pytest
 
 from scenarios import simulated
 from rospo_estimator.core.graph import Graph
-from rospo_estimator.core.network import NetworkRunner
+from rospo_estimator.core.network import LiveNetwork, NetworkRunner
 from rospo_estimator.core.params import EstimatorParams
 from rospo_estimator.evaluation import agent_metrics, estimate_arrays, spread
 from rospo_estimator.sim.inputs import agent_samples
@@ -502,3 +502,80 @@ def test_a_neighbour_ahead_of_us_never_makes_an_age_negative():
     message, estimate = agent.step(samples[at][1], {j: ahead})
     assert message.com_age >= 0 and message.problem() is None
     assert estimate.rejected_messages == 0
+
+
+def test_a_turret_that_arrives_late_pushes_nothing_until_then_and_the_wrench_is_the_same():
+    """Scenario.arrivals: before its time the turret's force is zero, and the others give the
+    operator's net force and torque about the CoM exactly, as all four do after."""
+    from rospo_estimator.sim.platform import PlatformSimulator
+    sc = simulated("rospo_noisy").scenario
+    late, all_there = PlatformSimulator(sc.with_(arrivals=((4, 10.0),))), PlatformSimulator(sc)
+    rng = np.random.default_rng(3)
+
+    def wrench(sim, forces, yaw):
+        c, s = math.cos(yaw), math.sin(yaw)
+        return (sum(f[0] for f in forces), sum(f[1] for f in forces),
+                sum((c * bx - s * by) * fy - (s * bx + c * by) * fx for (bx, by), (fx, fy) in zip(sim.body, forces)))
+
+    for t in (0.0, 3.3, 9.99, 10.0, 42.0):
+        state = tuple(rng.uniform(-1, 1, 6))
+        ours, theirs = late._forces(t, state), all_there._forces(t, state)
+        assert (ours[3] == (0.0, 0.0)) == (t < 10.0)
+        assert np.allclose(wrench(late, ours, state[2]), wrench(all_there, theirs, state[2]), rtol=1e-12, atol=1e-12)
+        if t >= 10.0:
+            assert ours == theirs
+
+
+def _joining_run(net_factory, join_at: float, duration: float):
+    """rospo_noisy's four robots, of which robot 4 reaches the load (and starts) at join_at;
+    the graph file has the path 1-2-3 and num_agents 3, and robot 4 lists 1 and 3."""
+    from rospo_estimator.sim.platform import PlatformSimulator
+    sc = simulated("rospo_noisy").scenario.with_(duration=duration, arrivals=((4, join_at),))
+    traj = PlatformSimulator(sc).run()
+    graph = Graph.build(range(1, 4), ((1, 2), (2, 3)))
+    net = net_factory(graph, EstimatorParams(num_agents=3, sample_time=1 / sc.rate_hz))
+    joins = int(round(join_at * sc.rate_hz))
+    # z_C is p_G - p_C, G the contact centroid of the robots the team counts
+    centroids = {3: traj.p_i[:, :3].mean(axis=1) - traj.p_c, 4: traj.z_c}
+    rows = []
+    for k, sample in enumerate(agent_samples(traj)):
+        if k == joins:
+            net.join(4, (1, 3))
+        for a, e in net.step({a: sample[a] for a in net.agents}).items():
+            if e is None:
+                continue
+            size = net.agents[a].team_size
+            rows.append((k, a, size, e.mass / sc.mass - 1, e.inertia / sc.inertia - 1,
+                         float(np.hypot(*np.subtract(e.z_c, centroids[size][k]))) if size in centroids else np.nan))
+    return sc, traj, joins, np.array(rows)
+
+
+@pytest.mark.parametrize("live", [False, True], ids=["lockstep", "live"])
+def test_a_robot_outside_the_graph_file_joins_mid_run_and_the_totals_count_it(live):
+    """Robot 4 is in no graph file: robots 1-3 run with num_agents 3 and estimate the load
+    alone; at 50 s robot 4 reaches the load and starts, listing 1 and 3 as neighbours. They take
+    it as a neighbour from its first message, n becomes 4 for everyone at once (max-flooded),
+    and the fits start again: z_C is about the contact centroid, which moved by 13 cm. Nothing
+    off by more than the lab targets is published at any time, z_C judged about the centroid of
+    the robots each robot counts; at the end every robot is within 1 % and the scenario's z_C
+    bound. Live: messages 0-2 samples late, 5 % lost, random order."""
+    if live:
+        def factory(graph, params):
+            return LiveNetwork(graph, params, seed=4, max_delay=2, loss=0.05)
+    else:
+        factory = NetworkRunner
+    sc, traj, joins, rows = _joining_run(factory, 50.0, 130.0)
+    k, agent, size = rows[:, 0], rows[:, 1], rows[:, 2]
+    assert set(size[k < joins]) == {3} and set(size[k > joins + 0.5 * sc.rate_hz]) == {4}
+    before = (k < joins) & (agent == 1)
+    assert np.isfinite(rows[before, 3:6]).all(axis=1)[-1], "the three had published m, J and z_C before"
+    err = np.abs(rows[:, 3:6])
+    for column, bound in ((0, 0.05), (1, 0.05), (2, 0.02)):
+        shown = np.isfinite(err[:, column])
+        assert np.all(err[shown, column] < bound), (column, err[shown, column].max())
+    after = (k > joins) & (k < joins + 5 * sc.rate_hz)
+    assert np.isnan(rows[after & (size == 4), 5]).all(), "a z_C of the three was published for the four"
+    last = k == k.max()
+    assert set(agent[last]) == {1, 2, 3, 4}
+    assert np.all(err[last, :2] < 0.01), err[last]
+    assert np.all(err[last, 2] < max(0.005, sc.com_offset / 3)), err[last]

@@ -17,7 +17,7 @@ from rospo_estimator.nodes import convert, wire
 EXCHANGE_FIELDS = ["agent_id", "sample", "degree", "velocity", "centroid", "omega", "edge_ids", "edge_z", "flow",
                    "team_age", "converged_age", "departed_ids", "departed_z", "com", "com_std", "com_age",
                    "com_source", "com_session", "edge_lag",
-                   "team_angle", "kept_ids", "leader"]
+                   "team_angle", "kept_ids", "leader", "team_size"]
 
 
 def _same(a, b) -> bool:
@@ -48,6 +48,7 @@ def _random_exchange(r: random.Random) -> Exchange:
     e.team_angle = r.gauss(0, 100)
     e.kept_ids = [r.randrange(1, 13) for _ in range(r.randrange(3))]
     e.leader = r.randrange(13)
+    e.team_size = r.randrange(2 ** 32)
     return e
 
 
@@ -73,7 +74,8 @@ def test_the_core_messages_survive_the_wire():
                         centroid=(0.3, math.nan), omega=0.5, edge_ids=(2, 4), edge_z=(1.0, 2.0, 3.0, math.nan),
                         flow=tuple(0.5 * i for i in range(12)), team_age=9, converged_age=1, departed_ids=(4,),
                         departed_z=(0.1, 0.2), com=(0.01, -0.02), com_std=0.003, com_age=5, com_source=2,
-                        com_session=-12345, edge_lag=(1, 3), team_angle=-1234.5, kept_ids=(7,), leader=2)
+                        com_session=-12345, edge_lag=(1, 3), team_angle=-1234.5, kept_ids=(7,), leader=2,
+                        team_size=5)
     got = convert.exchange_from_raw(convert.exchange_bytes(m))
     assert all(_same(getattr(got, f), getattr(m, f)) for f in EXCHANGE_FIELDS + ["stamp_ns"])
     assert type(got.velocity) is tuple and type(got.edge_ids) is tuple
@@ -84,14 +86,16 @@ def test_the_core_messages_survive_the_wire():
                  z_c=(0.01, 0.02), omega=0.7, v_c=(0.03, -0.04), stages_ready=2047, rejected_samples=1,
                  rejected_messages=2, mass_std=0.1, inertia_std=math.nan, z_c_std=0.002, converged=7, identified=3,
                  friction=(1.5, 0.0), rotational_friction=(math.nan, 0.2), z_norm2_sum=0.4, team_converged_age=11,
-                 missed_samples=3, lost_messages=4, late_messages=5, stale_neighbors=1, z_i_std=0.001)
+                 missed_samples=3, lost_messages=4, late_messages=5, stale_neighbors=1, z_i_std=0.001,
+                 team_size=6)
     raw = convert.estimate_bytes(e)
     assert convert.estimate_head_from_raw(raw) == (e.stamp_ns, e.agent_id, e.sample)
     for got in (convert.estimate_from_raw(raw), convert.estimate_from_ros(deserialize_message(raw, LoadEstimate))):
         for f in ("agent_id", "sample", "stamp_ns", "mass", "inertia", "z_i", "z_c", "omega", "v_c", "stages_ready",
                   "rejected_samples", "rejected_messages", "mass_std", "inertia_std", "z_c_std", "converged",
                   "identified", "friction", "rotational_friction", "z_norm2_sum", "team_converged_age",
-                  "missed_samples", "lost_messages", "late_messages", "stale_neighbors", "z_i_std"):
+                  "missed_samples", "lost_messages", "late_messages", "stale_neighbors", "z_i_std",
+                  "team_size"):
             assert _same(getattr(got, f), getattr(e, f)), f
 
 

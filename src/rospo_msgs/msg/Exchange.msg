@@ -25,3 +25,4 @@ uint32[] edge_lag             # per edge of edge_ids: how many samples old this 
 float64 team_angle              # the team's frame angle after sample k, rad: own integral of the rate, held to the neighbours' by consensus (NaN: none)
 uint32[] kept_ids               # robots found gone whose input samples a survivor feeds into the consensus in their stead, flooded
 uint32 leader                   # the smallest id no robot is known to have found gone, min-flooded (0: none)
+uint32 team_size                # the robots this robot's totals count: num_agents, or more once a robot joined (0: unknown)

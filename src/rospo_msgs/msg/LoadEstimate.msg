@@ -37,3 +37,4 @@ uint32 lost_messages          # neighbour messages that never came (gaps in thei
 uint32 late_messages          # neighbour messages more than one sample old when they arrived
 uint32 stale_neighbors        # neighbours not heard from within neighbor_timeout, now
 float64 z_i_std               # m: uncertainty of z_i from the common offset taken out of it
+uint32 team_size              # robots the totals count: num_agents, or more once a robot outside the graph file joined

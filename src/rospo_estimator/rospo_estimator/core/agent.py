@@ -75,6 +75,10 @@ _MAX_LAG = 0.08        # s: a pairing lag beyond this holds the team's fits ...
 _MAX_LAG_POOLED = 0.15  # ... with pool_rotation
 _LOSS_TIME = 2.0       # s over which the fraction of input samples lost is averaged ...
 _MAX_LOSS = 0.15       # ... and above which this robot holds the team's fits
+# The robots the consensus counts (_step_team_size) are taken for the team once the count has
+# stayed within this of one whole number, more than the team size, for this long, s.
+_COUNT_TOLERANCE = 0.05
+_COUNT_HOLD = 1.0
 
 
 class AgentEstimator:
@@ -108,9 +112,12 @@ class AgentEstimator:
         self._fit_args = (p.sample_time, p.samples(p.rotation_window), stride, p.rotation_memory,
                           p.rotation_friction, solve_every, p.friction_f_critical, p.pool_rotation)
         self.rotation: RotationFit | None = None
-        self.mass = MassFit(p.sample_time, p.samples(p.mass_window), stride, p.mass_memory, p.mass_friction,
-                            solve_every, p.friction_f_critical, p.mass_row_com_std,
-                            p.samples(p.mass_smoothing))
+        self._mass_args = (p.sample_time, p.samples(p.mass_window), stride, p.mass_memory, p.mass_friction,
+                           solve_every, p.friction_f_critical, p.mass_row_com_std, p.samples(p.mass_smoothing))
+        self.mass = MassFit(*self._mass_args)
+        self.team_size = p.num_agents         # the robots the totals count: n, more once one joins
+        self._count_since: tuple[int, int] | None = None    # (count, since stamp) above team_size
+        self._joins = 0                        # neighbours added since the last step
         self._wrench_history: deque[tuple[tuple[float, float], float]] = deque(maxlen=max(2, p.fit_input_delay + 1))
         self._frame_edge: int | None = None   # the neighbour whose edge direction is the body frame
         self._frame = (1.0, 0.0)
@@ -137,6 +144,7 @@ class AgentEstimator:
         self._loss_rate = 0.0                 # fraction of input samples lost, lately
         self.lost_messages = 0                # neighbour messages that never came (gaps in their samples)
         self.late_messages = 0                # neighbour messages over a sample old on arrival
+        self.joined_neighbors = 0             # neighbours added mid-run (add_neighbor)
         self._gap = 1
         self._last_stamp: int | None = None
         self._history: deque[tuple[int, tuple[float, float]]] = deque(maxlen=_HISTORY)
@@ -198,6 +206,10 @@ class AgentEstimator:
                 previous = latest.get(j)
                 if msg is None or msg is previous:
                     continue
+                if (j not in self.edges and msg.agent_id == j and j != self.agent_id
+                        and self.agent_id in msg.edge_ids and msg.problem() is None
+                        and len(msg.flow) == len(self.consensus.flow)):
+                    self.add_neighbor(j)
                 if (j not in self.edges or msg.agent_id != j or msg.problem() is not None
                         or len(msg.flow) != len(self.consensus.flow)       # another consensus_order, pool_rotation
                         or (previous is not None and msg.stamp_ns < previous.stamp_ns)):
@@ -219,6 +231,25 @@ class AgentEstimator:
                     if queue is None:
                         queue = self._edge_queue[j] = []
                     queue.append((msg.stamp_ns, msg.velocity))
+
+    def add_neighbor(self, j: int) -> None:
+        """A robot that lists this one among its neighbours and is not among ours (one added
+        mid-run, outside the graph file): an edge like the others from now on. Its running sums
+        start from zero and resynchronize as a restarted robot's do; the consensus then counts
+        it, and _step_team_size takes it into the totals."""
+        j = int(j)
+        if j in self.edges or j == self.agent_id:
+            return
+        p = self.params
+        self.neighbors = tuple(sorted((*self.neighbors, j)))
+        self.edges[j] = EdgeEstimator(p.sample_time, p.direction_threshold, p.direction_gain,
+                                      p.samples(p.length_window), p.length_limit,
+                                      p.length_settle_tol, p.samples(p.length_settle_time))
+        self._received[j] = deque(maxlen=_HISTORY)
+        self._lags[j] = ArrivalLag(p.samples(_LAG_WINDOW))
+        self._weights.clear()               # our degree changed
+        self.joined_neighbors += 1
+        self._joins += 1
 
     def _live(self, stamp_ns: int) -> list[tuple[int, ExchangeMessage]]:
         return [(j, m) for j, m in self._latest.items() if stamp_ns - m.stamp_ns <= self.timeout_ns]
@@ -328,8 +359,10 @@ class AgentEstimator:
         self._claim_leader(live)
         state, z_i = self._step_centroid(centroid_pairs, omega, previous)
         mean = self._step_consensus(measurement, z_i, state, pairs)
-        n = self.params.num_agents
-        # f~ = n f_mean (n known, as the thesis), the mean over the team's members (_custody)
+        self._step_team_size(stamp, live)
+        n = self.team_size
+        # f~ = n f_mean (n known, as the thesis; more once a robot joins), the mean over the
+        # team's members (_custody)
         scale = n / self._members
         total_force = (scale * mean[0], scale * mean[1])
         total_torque = scale * mean[2]
@@ -398,7 +431,7 @@ class AgentEstimator:
             team_converged_age=self.converged_age, departed=dict(self.departed) if self.departed else None,
             missed_samples=self.missed_samples, lost_messages=self.lost_messages,
             late_messages=self.late_messages, stale_neighbors=len(self.neighbors) - len(live),
-            z_i_std=self.z_i_std if self._centroid_since is not None else NAN)
+            z_i_std=self.z_i_std if self._centroid_since is not None else NAN, team_size=self.team_size)
         message = self._message(k, stamp, measurement.velocity)
         self._sent = message
         self._sent_history.append(message)
@@ -607,6 +640,54 @@ class AgentEstimator:
         self._filter_centroid_mean(mean[_CENTROID_AT] / self._members, mean[_CENTROID_AT + 1] / self._members)
         return mean
 
+    def _counted(self) -> float:
+        """The robots the consensus counts: the sum of the members channel (1 per robot, and 1
+        more per gone robot stood for), the mean of the members over the mean of "leads" (the
+        one leader's 1 over the robots in the consensus). NaN while no one leads."""
+        share = self._leader_share
+        return self._members / share if share > 1e-6 else NAN
+
+    def _step_team_size(self, stamp: int, live) -> None:
+        """n grows when a robot joins: by one when this robot takes a new neighbour (add_neighbor),
+        to the largest a neighbour counts (max-flooded), or to what the consensus has counted
+        for _COUNT_HOLD (two joined at once). The totals count it from then on, and the fits
+        start again: z_i and z_C are about the contact centroid, which moved, and the rows of
+        before did not count its force. n never shrinks: a robot that dies is stood for
+        (_custody), and one of the graph file that has not started yet is not counted out.
+        While the count and n differ, the fits hold (_team_incomplete)."""
+        size = self.team_size + 1 if self._joins else self.team_size
+        self._joins = 0
+        for _, m in live:
+            if m.team_size > size:
+                size = m.team_size
+        counted = self._counted()
+        whole = round(counted) if counted == counted else 0
+        if whole <= size or abs(counted - whole) > _COUNT_TOLERANCE:
+            self._count_since = None
+        elif self._count_since is None or self._count_since[0] != whole:
+            self._count_since = (whole, stamp)
+        elif stamp - self._count_since[1] >= _COUNT_HOLD * 1e9:
+            size = whole
+            self._count_since = None
+        if size > self.team_size:
+            self.team_size = size
+            self._restart_fits()
+
+    def _restart_fits(self) -> None:
+        """Stages 9-11 from nothing, as at start-up: what they held is about another team."""
+        self.rotation = None
+        self.mass = MassFit(*self._mass_args)
+        self._own = _OwnFits()
+        self._raw = [0.0] * len(_AGREED)
+        self._pool_reference = [0.0] * len(self._pool_reference)
+        self._com_held = None
+        self._com = (NAN2, NAN, 0, (0, 0))
+        self._last_agreed = None
+        p = self.params
+        self._converged_steady = [Steady(int(p.converged_hold * 1e9)) for _ in range(3)]
+        self._published_steady = [Steady(int(p.publish_hold * 1e9)) for _ in range(3)]
+        self._converged_age = 0
+
     def _claim_leader(self, live) -> None:
         """The smallest id that no robot knows gone, min-flooded: the one robot that feeds 1 to
         the "leader" channel, whose mean is then 1 / the robots in the consensus. Ids known
@@ -631,13 +712,11 @@ class AgentEstimator:
         return bool(self.departed) and self._team_incomplete()
 
     def _team_incomplete(self) -> bool:
-        """Once a robot is known gone: whether the robots the consensus counts (members per
-        robot, over the share of the leader's 1) fall short of n, as where a death cut the
-        graph in two; the totals are then wrong, and the fits must hold."""
-        share = self._leader_share
-        if not share > 1e-6:
-            return True
-        return abs(self._members / share - self.params.num_agents) > 0.5
+        """Whether the robots the consensus counts (members per robot, over the share of the
+        leader's 1) differ from n: where a death cut the graph in two, or a robot joined and is
+        not taken in yet, or num_agents is wrong. The totals are then wrong, and the fits hold."""
+        counted = self._counted()
+        return not abs(counted - self.team_size) <= 0.5
 
     def _custody(self) -> dict[int, tuple[float, float]]:
         """The z (world, this sample) of the gone neighbours this robot stands for in the
@@ -721,7 +800,7 @@ class AgentEstimator:
                              and not (j in self._kept_known and (j not in self._keeping or j in self._kept_fed)))
             degraded = (silent > 0 or self._loss_rate > _MAX_LOSS
                         or any(self._edge_lag(m) * p.sample_time > self._max_lag for _, m in live)
-                        or (bool(self.departed) and self._team_incomplete()))
+                        or self._team_incomplete())
             self._own_age = 0 if degraded else self._own_age + 1
             # Each neighbour still heard from, by its newest message, aged by the samples since
             # it was sent: counting one sample per message, as in lockstep, made the count grow
@@ -930,7 +1009,7 @@ class AgentEstimator:
         body frame."""
         mean = self._consensus_mean
         having = mean[-1] if len(mean) > _CHANNELS else 0.0
-        if having > 0.5 / self.params.num_agents:
+        if having > 0.5 / self.team_size:
             rot.solve_team([v / having for v in mean[_CHANNELS:-1]], turn)
 
     def _com_score(self, std: float, age: int) -> float:
@@ -968,8 +1047,8 @@ class AgentEstimator:
         if self._frame_set and not math.isnan(self.omega):     # a relay is turned by our rate
             for _, msg in live:
                 std = msg.com_std
-                if not std >= 0.0:                              # NaN: it knows none
-                    continue
+                if not std >= 0.0 or (msg.team_size and msg.team_size != self.team_size):
+                    continue            # NaN: it knows none; another team: another centroid
                 lag = stamp - msg.stamp_ns
                 # Live, a neighbour can be ahead of us (lag < 0): its value is not younger
                 # than when it was fitted, and an age is sent as an unsigned integer.
@@ -1019,7 +1098,7 @@ class AgentEstimator:
             if self._last_agreed is not None:
                 inertia, inertia_std, mass, mass_std = self._last_agreed
         elif self.params.agreement:
-            floor = 0.5 / self.params.num_agents      # half a robot of the smallest weight, 1
+            floor = 0.5 / self.team_size      # half a robot of the smallest weight, 1
             aw, aj, ajs, amw, am, ams = mean[3:3 + len(_AGREED)]
             bound = self.params.publish_relative_std
             # A transient of the average (a robot's weight changing at once) can give a value
@@ -1105,7 +1184,8 @@ class AgentEstimator:
             departed_z=tuple(v for z in self.departed.values() for v in z) if self.departed else (),
             com=self._com[0], com_std=self._com[1], com_age=self._com[2], com_source=self._com[3][0],
             com_session=self._com[3][1], edge_lag=tuple(self._lags[j].value for j in self.neighbors),
-            team_angle=self.team_angle, leader=self._leader, kept_ids=tuple(sorted(self._kept_known)) if self._kept_known else ())
+            team_angle=self.team_angle, leader=self._leader, kept_ids=tuple(sorted(self._kept_known)) if self._kept_known else (),
+            team_size=self.team_size)
 
 
 def _precision(relative_std: float, p: EstimatorParams) -> float:

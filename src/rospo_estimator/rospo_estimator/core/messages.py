@@ -76,6 +76,10 @@ class ExchangeMessage:
     kept_ids: tuple[int, ...] = ()
     # The smallest id no robot is known to have found gone, min-flooded (0: none claimed).
     leader: int = 0
+    # The robots this robot's totals count: num_agents, or more once the consensus counted a
+    # robot that joined (agent.py, _step_team_size). A z_C relayed from a robot that counts
+    # another team is about another contact centroid. 0: unknown.
+    team_size: int = 0
 
     def edge(self, neighbor: int) -> tuple[float, float] | None:
         try:
@@ -115,7 +119,7 @@ class ExchangeMessage:
                                self.centroid, self.omega, self.edge_ids, self.edge_z, self.flow, self.team_age,
                                self.converged_age, self.departed_ids, self.departed_z, self.com, self.com_std,
                                self.com_age, self.com_source, self.com_session, self.edge_lag, self.team_angle,
-                               self.kept_ids, self.leader)
+                               self.kept_ids, self.leader, self.team_size)
 
 
 # Bits of Estimate.stages_ready: bit s-1 for stage s.
@@ -184,3 +188,4 @@ class Estimate:
     late_messages: int = 0
     stale_neighbors: int = 0
     z_i_std: float = NAN
+    team_size: int = 0               # robots the totals count (0: unknown)

@@ -22,6 +22,21 @@ class NetworkRunner:
         self.agents = {a: AgentEstimator(a, graph.neighbors(a), params) for a in graph.agents}
         self._outbox: dict[int, ExchangeMessage] = {}
         self.dead: set[int] = set()
+        self._joined: dict[int, tuple[int, ...]] = {}    # per robot: those outside the graph that list it
+
+    def join(self, agent_id: int, neighbors: Sequence[int]) -> None:
+        """A robot outside the graph file starts (added mid-run), with these neighbours and the
+        same parameters (num_agents too: it counts itself in). Its neighbours hear it from its
+        first message on, as agent nodes do once it announces itself."""
+        agent_id = int(agent_id)
+        if agent_id in self.agents:
+            raise GraphError(f"agent {agent_id} is already in the team")
+        missing = sorted(set(neighbors) - set(self.agents))
+        if missing:
+            raise GraphError(f"agent {agent_id} lists neighbours {missing} that are not in the team")
+        self.agents[agent_id] = AgentEstimator(agent_id, neighbors, self.params)
+        for j in neighbors:
+            self._joined[j] = (*self._joined.get(j, ()), agent_id)
 
     def kill(self, agent_id: int) -> None:
         """Robot agent_id's estimator stops, as a killed process does: it steps and sends no more."""
@@ -31,7 +46,8 @@ class NetworkRunner:
     def restart(self, agent_id: int) -> None:
         """Robot agent_id starts again from nothing, as a process that was killed and started
         again does: everything it had estimated, and its running sums, are lost."""
-        self.agents[agent_id] = AgentEstimator(agent_id, self.graph.neighbors(agent_id), self.params)
+        neighbors = self.graph.neighbors(agent_id) if agent_id in self.graph.agents else self.agents[agent_id].neighbors
+        self.agents[agent_id] = AgentEstimator(agent_id, neighbors, self.params)
         self._outbox.pop(agent_id, None)
         self.dead.discard(agent_id)
 
@@ -44,6 +60,9 @@ class NetworkRunner:
                 estimates[a] = None
                 continue
             inbox = {j: self._outbox[j] for j in agent.neighbors if j in self._outbox}
+            for j in self._joined.get(a, ()):
+                if j in self._outbox:
+                    inbox[j] = self._outbox[j]
             # A killed robot's platform runs on: its inputs still come, for whoever stands for it.
             kept = {j: measurements[j] for j in agent.keeping if j in measurements} if agent.keeping else None
             message, estimate = agent.step(measurements[a], inbox, kept)
@@ -105,6 +124,12 @@ class LiveNetwork:
                     self._in_flight.append((due, self._seq, j, message))
         self._k += 1
         return estimates
+
+    def join(self, agent_id: int, neighbors: Sequence[int]) -> None:
+        """As NetworkRunner.join: its messages go to the neighbours it lists, who then list it."""
+        if agent_id in self.agents:
+            raise GraphError(f"agent {agent_id} is already in the team")
+        self.agents[agent_id] = AgentEstimator(agent_id, neighbors, self.params)
 
     def restart(self, agent_id: int) -> None:
         """As NetworkRunner.restart; what it had sent and is still in flight arrives."""

@@ -137,7 +137,8 @@ def estimate_from_msg(m):
                     lost_messages=int(getattr(m, "lost_messages", 0)),
                     late_messages=int(getattr(m, "late_messages", 0)),
                     stale_neighbors=int(getattr(m, "stale_neighbors", 0)),
-                    z_i_std=float(getattr(m, "z_i_std", float("nan"))))
+                    z_i_std=float(getattr(m, "z_i_std", float("nan"))),
+                    team_size=int(getattr(m, "team_size", 0)))
 
 
 def estimate_message(estimate):
@@ -161,5 +162,5 @@ def estimate_message(estimate):
                z_norm2_sum=float(estimate.z_norm2_sum), team_converged_age=int(estimate.team_converged_age),
                missed_samples=int(estimate.missed_samples), lost_messages=int(estimate.lost_messages),
                late_messages=int(estimate.late_messages), stale_neighbors=int(estimate.stale_neighbors),
-               z_i_std=float(estimate.z_i_std))
+               z_i_std=float(estimate.z_i_std), team_size=int(estimate.team_size))
 

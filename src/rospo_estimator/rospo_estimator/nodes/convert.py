@@ -56,7 +56,8 @@ def exchange_from_ros(msg: Exchange) -> ExchangeMessage:
                            com=(float(msg.com[0]), float(msg.com[1])), com_std=msg.com_std, com_age=int(msg.com_age),
                            com_source=int(msg.com_source), com_session=int(msg.com_session),
                            edge_lag=tuple(int(v) for v in msg.edge_lag), team_angle=msg.team_angle,
-                           kept_ids=tuple(int(i) for i in msg.kept_ids), leader=int(msg.leader))
+                           kept_ids=tuple(int(i) for i in msg.kept_ids), leader=int(msg.leader),
+                           team_size=int(msg.team_size))
 
 
 def estimate_from_ros(m: LoadEstimate) -> Estimate:
@@ -137,7 +138,7 @@ def exchange_bytes(m: ExchangeMessage) -> bytes:
     return wire.EXCHANGE.encode((m.stamp_ns, "world", m.agent_id, m.sample, m.degree, m.velocity, m.centroid, m.omega,
                                  m.edge_ids, m.edge_z, m.flow, m.team_age, m.converged_age, m.departed_ids,
                                  m.departed_z, m.com, m.com_std, m.com_age, m.com_source, m.com_session, m.edge_lag,
-                                 m.team_angle, m.kept_ids, m.leader))
+                                 m.team_angle, m.kept_ids, m.leader, m.team_size))
 
 
 def exchange_from_raw(raw) -> ExchangeMessage:
@@ -145,13 +146,14 @@ def exchange_from_raw(raw) -> ExchangeMessage:
     if v is None:
         return exchange_from_ros(_fallback(raw, Exchange))
     (stamp, _, agent_id, sample, degree, velocity, centroid, omega, edge_ids, edge_z, flow, team_age, converged_age,
-     departed_ids, departed_z, com, com_std, com_age, com_source, com_session, edge_lag, team_angle, kept_ids, leader) = v
+     departed_ids, departed_z, com, com_std, com_age, com_source, com_session, edge_lag, team_angle, kept_ids, leader,
+     team_size) = v
     return ExchangeMessage(agent_id=agent_id, sample=sample, stamp_ns=stamp, degree=degree, velocity=velocity,
                            centroid=centroid, omega=omega, edge_ids=edge_ids, edge_z=edge_z, flow=flow,
                            team_age=team_age, converged_age=converged_age, departed_ids=departed_ids,
                            departed_z=departed_z, com=com, com_std=com_std, com_age=com_age, com_source=com_source,
                            com_session=com_session, edge_lag=edge_lag, team_angle=team_angle, kept_ids=kept_ids,
-                           leader=leader)
+                           leader=leader, team_size=team_size)
 
 
 def estimate_bytes(e: Estimate) -> bytes:
@@ -160,7 +162,7 @@ def estimate_bytes(e: Estimate) -> bytes:
         e.omega, (e.v_c[0], e.v_c[1], 0.0), e.sample, e.stages_ready, e.rejected_samples, e.rejected_messages,
         e.mass_std, e.inertia_std, e.z_c_std, e.converged, e.identified, e.friction, e.rotational_friction,
         e.z_norm2_sum, e.team_converged_age, e.missed_samples, e.lost_messages, e.late_messages, e.stale_neighbors,
-        e.z_i_std))
+        e.z_i_std, e.team_size))
 
 
 def estimate_from_raw(raw) -> Estimate:
@@ -169,14 +171,16 @@ def estimate_from_raw(raw) -> Estimate:
         return estimate_from_ros(_fallback(raw, LoadEstimate))
     (stamp, _, agent_id, mass, inertia, z_i, z_c, omega, v_c, sample, stages_ready, rejected_samples,
      rejected_messages, mass_std, inertia_std, z_c_std, converged, identified, friction, rotational_friction,
-     z_norm2_sum, team_converged_age, missed_samples, lost_messages, late_messages, stale_neighbors, z_i_std) = v
+     z_norm2_sum, team_converged_age, missed_samples, lost_messages, late_messages, stale_neighbors, z_i_std,
+     team_size) = v
     return Estimate(agent_id=agent_id, sample=sample, stamp_ns=stamp, mass=mass, inertia=inertia, z_i=z_i[:2],
                     z_c=z_c[:2], omega=omega, v_c=v_c[:2], stages_ready=stages_ready, rejected_samples=rejected_samples,
                     rejected_messages=rejected_messages, mass_std=mass_std, inertia_std=inertia_std, z_c_std=z_c_std,
                     converged=converged, identified=identified, friction=friction,
                     rotational_friction=rotational_friction, z_norm2_sum=z_norm2_sum,
                     team_converged_age=team_converged_age, missed_samples=missed_samples, lost_messages=lost_messages,
-                    late_messages=late_messages, stale_neighbors=stale_neighbors, z_i_std=z_i_std)
+                    late_messages=late_messages, stale_neighbors=stale_neighbors, z_i_std=z_i_std,
+                    team_size=team_size)
 
 
 def estimate_head_from_raw(raw) -> tuple[int, int, int]:
