@@ -217,6 +217,28 @@ def test_a_restarted_agent_rejoins_a_live_run_and_nobody_else_restarts(tmp_path)
     assert run.omega_rms(run.after(1, 15.0)) < 0.02
 
 
+def test_a_robot_outside_the_graph_file_joins_a_live_run(tmp_path):
+    """`play --join 4@4`: agents 1-3 run as a team of three (rospo_ideal's path without its
+    end, num_agents 3); agent 4 starts 4 s in, a process listing its neighbour 3 and
+    num_agents 4. Agent 3 hears its announcement on /rospo/join and subscribes to it, takes it
+    as a neighbour from its first message, and every robot counts four from then on
+    (team_size, flooded), without any of them restarting. Agent 4 finds its edge and the rate."""
+    run = FaultRun(tmp_path, 20.0, "--join", "4@4")
+    first = min(e.stamp_ns for e in run.estimates[4])
+    assert (first - run.t0) * 1e-9 > 4.0, "agent 4 starts 4 s in"
+    for a in (1, 2, 3):
+        rows = run.estimates[a]
+        assert [e.sample for e in rows] == sorted(e.sample for e in rows), a          # never restarted
+        assert {e.team_size for e in rows if e.stamp_ns < first} == {3}, a
+        assert {e.team_size for e in rows if e.stamp_ns > first + 1_000_000_000} == {4}, a
+        assert rows[-1].rejected_messages == 0, a
+    assert {e.team_size for e in run.estimates[4]} == {4}
+    late = run.after(4, 12.0)
+    assert len(late) > 300 and run.omega_published_rms(late) < 0.02 and math.isfinite(late[-1].omega)
+    log = (tmp_path / "run" / "logs" / "agent_3.log").read_text()
+    assert "agent 4 joins as a neighbour" in log and "the team counts 4 robots now" in log
+
+
 @pytest.mark.parametrize("scenario", ["rospo_ideal", "rospo_noisy"])
 def test_bridge_forces_equal_the_simulators_within_its_noise(scenario):
     exp = experiment(scenario, 10.0)

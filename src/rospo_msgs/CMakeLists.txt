@@ -10,6 +10,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/LoadEstimate.msg"
   "msg/Exchange.msg"
   "msg/AgentInput.msg"
+  "msg/Join.msg"
   DEPENDENCIES std_msgs geometry_msgs
 )
 

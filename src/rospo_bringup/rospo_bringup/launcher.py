@@ -105,6 +105,11 @@ class Launched:
             os.killpg(p.pid, signal.SIGKILL)
             p.wait()
 
+    def start(self, spec: NodeSpec) -> None:
+        """Start one more node (a robot that joins mid-run)."""
+        self.specs[spec.name] = spec
+        self._start(spec, "w")
+
     def restart(self, name: str) -> None:
         """Kill a node and start it again with the same command: it comes back with nothing
         of what it had (its log goes on in the same file)."""

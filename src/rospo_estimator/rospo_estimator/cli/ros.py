@@ -12,14 +12,19 @@ ROOT = Path(__file__).resolve()
 BUNDLED = "rospo_noisy"
 
 
-def live_figures(stats, agents, samples: int) -> dict:
-    """Per agent: the fraction of the bag's samples it estimated, and sample-to-estimate latency."""
+def live_figures(stats, agents, samples: int, joined=(), sample_time: float = 0.0) -> dict:
+    """Per agent: the fraction of the bag's samples it estimated, and sample-to-estimate latency;
+    for an agent that `joined` mid-run, of the samples from its first estimate on."""
     from rospo_estimator.histogram import LogHistogram
     per_agent = {}
     everyone = LogHistogram()
     for a in agents:
         hist = stats.latency[a]
-        per_agent[str(a)] = {"fraction_processed": stats.processed[a] / max(1, samples),
+        possible = samples
+        first = stats.first_stamps.get(a)
+        if a in joined and first is not None and stats.first_sent_stamp is not None and sample_time > 0:
+            possible = samples - round((first - stats.first_sent_stamp) * 1e-9 / sample_time)
+        per_agent[str(a)] = {"fraction_processed": stats.processed[a] / max(1, possible),
                              "latency_median_ms": 1e3 * hist.percentile(50),
                              "latency_p99_ms": 1e3 * hist.percentile(99)}
         everyone.merge(hist)
@@ -64,7 +69,7 @@ def _running_bridges(agents, wait: float) -> list[str]:
 
 
 def play(bag, platform_path, graph_path, out, lockstep: bool, rate: float, args, progress=True,
-         kill=None, record_all=False, external=(), restart=None, link=None) -> dict:
+         kill=None, record_all=False, external=(), restart=None, link=None, join=None) -> dict:
     """Bridge + one agent process per robot + this process as player and recorder. Agents in
     `external` are not started here: they run elsewhere (their robot, another host) and are
     waited for on the graph like the others."""
@@ -91,6 +96,10 @@ def play(bag, platform_path, graph_path, out, lockstep: bool, rate: float, args,
                        Path(args.params).resolve() if getattr(args, "params", None) else None)
     for spec in specs[1:]:
         spec.parameters.update(parse_overrides(getattr(args, "param", None)))
+    joining = None
+    if join is not None:
+        joining = _joining_spec(specs, graph, graph_path, join, external, link)
+        specs.remove(joining)
     for option, fault in (("--kill", kill), ("--restart", restart)):
         if fault and (fault[0] not in graph.agents or fault[0] in external):
             _fail(f"{option} names agent {fault[0]}, which this run does not start")
@@ -133,21 +142,29 @@ def play(bag, platform_path, graph_path, out, lockstep: bool, rate: float, args,
         expected = {t: 1 for t in (bags.JOINT_STATES, bags.PLATFORM_POSE,
                                    *[bags.turret_twist(t) for t in platform.turrets])}
         for a in graph.agents:
+            if joining is not None and a == join[0]:
+                continue              # it starts later
             expected[f"/agent_{a}/force"] = 1
             expected[f"/agent_{a}/contact_twist"] = 1
             expected[f"/agent_{a}/input"] = 1
-            if link is None:
+            if joining is not None:
+                expected[f"/agent_{a}/exchange"] = graph.degree(a) - (join[0] in graph.neighbors(a))
+            elif link is None:
                 expected[f"/agent_{a}/exchange"] = graph.degree(a)
             else:
                 expected[f"/agent_{a}/exchange"] = 1
                 expected[f"/link/agent_{a}/exchange"] = graph.degree(a)
         try:
-            node.wait_for_graph(expected, timeout=getattr(args, "startup_timeout", 60.0), dead=launched.dead)
+            node.wait_for_graph(expected, timeout=getattr(args, "startup_timeout", 60.0), dead=launched.dead,
+                                later=(join[0],) if join else ())
             for fault, action in ((kill, launched.kill), (restart, launched.restart)):
                 if fault:
                     agent, at = fault
                     timers.append(threading.Timer(at, action, args=(f"agent_{agent}",)))
                     timers[-1].start()
+            if joining is not None:
+                timers.append(threading.Timer(join[1], launched.start, args=(joining,)))
+                timers[-1].start()
             cpu0, t0, own0 = launched.cpu_seconds(), time.monotonic(), time.process_time()
             startup_s = t0 - started
             stats = node.play(progress=progress, dead=None if kill or restart else launched.dead)
@@ -182,7 +199,7 @@ def play(bag, platform_path, graph_path, out, lockstep: bool, rate: float, args,
              "wall_time_s": stats.wall_s, "samples_per_s": stats.samples_sent / max(1e-9, stats.wall_s),
              "cpu_fraction_per_process": cpu, "pacing_stalls": stats.stalls,
              "startup_s": startup_s, "peak_rss_mb_per_process": peak,
-             "live": live_figures(stats, graph.agents, total)}
+             "live": live_figures(stats, graph.agents, total, joined=(join[0],) if join else (), sample_time=ts)}
     metrics = write_run(scorer, out, extra=extra, plots=not getattr(args, "no_plots", False))
     print(summary_table(metrics))
     live = extra["live"]
@@ -209,6 +226,32 @@ def _write_raw(path, recorded) -> None:
             writer.write(conns[topic], t, raw)
 
 
+def _joining_spec(specs, graph, graph_path, join, external, link):
+    """--join: the agent that starts only at its time, as a robot outside the graph file would:
+    the others run as a team without it (their neighbours and num_agents leave it out), and it
+    lists its neighbours of the graph file, who take it in when it announces itself."""
+    from rospo_estimator.core.graph import Graph, GraphError
+    agent = join[0]
+    if agent not in graph.agents or agent in external:
+        _fail(f"--join names agent {agent}, which this run does not start")
+    if link is not None:
+        _fail("--join and --link-delay/--link-loss: one fault at a time")
+    rest = [a for a in graph.agents if a != agent]
+    try:
+        Graph.build(rest, [(a, b) for a in rest for b in graph.neighbors(a) if a < b and b != agent])
+    except GraphError as exc:
+        _fail(f"--join {agent}: without it the team is no team ({exc})")
+    joining = None
+    for spec in specs:
+        if spec.name == f"agent_{agent}":
+            joining = spec
+            spec.parameters["num_agents"] = len(graph.agents)
+        elif spec.name.startswith("agent_"):
+            spec.parameters["neighbors"] = [j for j in spec.parameters["neighbors"] if j != agent]
+            spec.parameters["num_agents"] = len(rest)
+    return joining
+
+
 def _parse_kill(text, option="--kill", lockstep=False):
     if not text:
         return None
@@ -229,11 +272,12 @@ def cmd_play(args) -> None:
         _fail(f"--external-agents takes agent ids like 3,4, got {args.external_agents!r}")
     kill = _parse_kill(args.kill, "--kill", lockstep=args.lockstep)
     restart = _parse_kill(args.restart, "--restart", lockstep=args.lockstep)
+    join = _parse_kill(args.join, "--join", lockstep=args.lockstep)
     link = None
     if args.link_delay is not None or args.link_loss or args.link_jitter:
         link = ((args.link_delay or 0.0) * 1e-3, args.link_jitter * 1e-3, args.link_loss)
     play(args.bag, args.platform, args.graph, args.out, args.lockstep, args.rate, args,
-         kill=kill, record_all=args.record_all, external=external, restart=restart, link=link)
+         kill=kill, record_all=args.record_all, external=external, restart=restart, link=link, join=join)
 
 
 def _repo_root() -> Path:
@@ -354,6 +398,9 @@ def add_commands(sub, common, params) -> None:
     p.add_argument("--kill", metavar="AGENT@SECONDS", help="kill one agent process during the run (failure test)")
     p.add_argument("--restart", metavar="AGENT@SECONDS",
                    help="kill one agent process during the run and start it again at once (failure test)")
+    p.add_argument("--join", metavar="AGENT@SECONDS",
+                   help="start this agent only then, as a robot outside the graph file: the others run "
+                        "without it and take it in when it announces itself (membership test)")
     p.add_argument("--startup-timeout", type=float, default=60.0, help="how long to wait for the graph, s")
     p.add_argument("--link-delay", type=float, metavar="MS",
                    help="live: the robots' exchange goes through a link node that delays it this long (fault test)")

@@ -24,7 +24,7 @@ from geometry_msgs.msg import TwistStamped, WrenchStamped
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from rospo_msgs.msg import AgentInput, Exchange, LoadEstimate
+from rospo_msgs.msg import AgentInput, Exchange, Join, LoadEstimate
 
 from rospo_estimator.io import bags
 from rospo_estimator.nodes import qos
@@ -107,9 +107,15 @@ class AgentNode(Node):
         self._newest: int | None = None          # newest stamp queued, from either
         self._split_floor: int | None = None     # ... when the pair was taken up again
         self.create_subscription(AgentInput, f"/agent_{agent_id}/input", self._on_input, in_qos, raw=True)
+        self._listening: set[int] = set()       # neighbours whose exchange is subscribed to
         for j in self.core.neighbors:
-            self.create_subscription(Exchange, f"/agent_{j}/exchange",
-                                     lambda raw, j=j: self._on_exchange(j, raw), in_qos, raw=True)
+            self._listen(j)
+        # Each robot announces itself once: a robot outside the graph file (added mid-run)
+        # lists neighbours that do not list it, and they start listening to it (live mode).
+        self._join_pub = self.create_publisher(Join, qos.JOIN_TOPIC, qos.join_qos())
+        self._join_pub.publish(Join(agent_id=agent_id, neighbors=list(self.core.neighbors)))
+        self.create_subscription(Join, qos.JOIN_TOPIC, self._on_join, qos.join_qos())
+        self._team_size = self.core.team_size
         # A gone neighbour this robot stands for (core: AgentEstimator.keeping): its inputs, if
         # the bridge still sends them, are taken while it does.
         self._kept_subs: dict[int, object] = {}
@@ -214,6 +220,28 @@ class AgentNode(Node):
         newest = self.reference.newest_ns
         return newest is not None and newest == self._stepped_stamp and newest < stamp_ns
 
+    def _listen(self, j: int) -> None:
+        self._listening.add(j)
+        self._inbox.setdefault(j, {})
+        self._received.setdefault(j, [])
+        self.create_subscription(Exchange, f"/agent_{j}/exchange",
+                                 lambda raw, j=j: self._on_exchange(j, raw), self._in_qos, raw=True)
+
+    def _on_join(self, msg: Join) -> None:
+        """A robot that lists this one as a neighbour and that this one does not list: listen to
+        it; the core takes it as a neighbour from its first message (AgentEstimator.add_neighbor)."""
+        j = int(msg.agent_id)
+        if j == self.agent_id or j in self._listening or self.agent_id not in msg.neighbors:
+            return
+        if self.mode != "live":
+            self.get_logger().error(f"agent {self.agent_id}: agent {j} lists this robot as a neighbour but is not in "
+                                    f"its neighbours; a robot joins a run in live mode only (lockstep replays a "
+                                    f"fixed team): ignored")
+            return
+        self._listen(j)
+        self.get_logger().warning(f"agent {self.agent_id}: agent {j} joins as a neighbour (announced on "
+                                  f"{qos.JOIN_TOPIC}); the fits start again once the team counts it")
+
     def _on_exchange(self, j: int, raw: bytes) -> None:
         message = exchange_from_raw(raw)
         if self.mode == "live":
@@ -245,7 +273,7 @@ class AgentNode(Node):
             k = self.core.sample
             if self.mode == "live":
                 inbox = {j: got for j, got in self._received.items() if got}
-                self._received = {j: [] for j in self.core.neighbors}
+                self._received = {j: [] for j in self._listening}
             elif k == 0:
                 inbox = {}
             else:
@@ -264,6 +292,10 @@ class AgentNode(Node):
             if self._trace is not None:
                 self._trace.write(trace_line(sample, inbox, self._kept_inputs))
             message, estimate = self.core.step(sample, inbox, self._kept_inputs or None)
+            if self.core.team_size != self._team_size:
+                self._team_size = self.core.team_size
+                self.get_logger().warning(f"agent {self.agent_id}: the team counts {self._team_size} robots now "
+                                          f"(a robot joined): m, J and z_C are estimated again from here")
             if self.core.keeping or self._kept_subs:
                 self._follow_kept()
             self._exchange_pub.publish(exchange_bytes(message))

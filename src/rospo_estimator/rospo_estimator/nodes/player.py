@@ -40,6 +40,8 @@ class PlayStats:
     stalls: int = 0
     latency: dict = field(default_factory=dict)        # agent -> LogHistogram of sample-to-estimate s
     processed: dict = field(default_factory=dict)      # agent -> estimates received for samples sent
+    first_stamps: dict = field(default_factory=dict)   # agent -> the stamp of its first estimate
+    first_sent_stamp: int | None = None                # the stamp of the first sample sent
 
 
 class Progress:
@@ -124,6 +126,7 @@ class Player(Node):
         # Samples estimated, by the agent's own count: a live agent publishes some of them
         # (estimate_rate), and a restarted one counts from 0 again.
         last = self._last_sample[agent]
+        self.stats.first_stamps.setdefault(agent, stamp)
         self.stats.processed[agent] += sample + 1 if last is None or sample <= last else sample - last
         self._last_sample[agent] = sample
         sent = self._sent_at.get(stamp)
@@ -137,14 +140,15 @@ class Player(Node):
             if time.monotonic() >= end:
                 return
 
-    def wait_for_graph(self, expected_subscribers: dict[str, int], timeout: float, dead=None) -> None:
-        """Until every topic has its subscribers and every agent publishes its estimate."""
+    def wait_for_graph(self, expected_subscribers: dict[str, int], timeout: float, dead=None, later=()) -> None:
+        """Until every topic has its subscribers and every agent publishes its estimate (but
+        those that start `later`, mid-run)."""
         end = time.monotonic() + timeout
         while time.monotonic() < end:
             if dead is not None and dead():
                 raise RuntimeError(f"node process(es) exited during start-up: {dead()}")
             ok = all(self.count_subscribers(t) >= n for t, n in expected_subscribers.items())
-            ok = ok and all(self.count_publishers(f"/agent_{a}/estimate") >= 1 for a in self.agents)
+            ok = ok and all(self.count_publishers(f"/agent_{a}/estimate") >= 1 for a in self.agents if a not in later)
             if ok:
                 self.spin_for(0.5)            # let endpoint matching finish on both sides
                 return
@@ -171,6 +175,8 @@ class Player(Node):
                 if conn.topic == self.grid_topic:
                     now = time.monotonic()
                     self._sent_at[_stamp_of(raw)] = now
+                    if st.first_sent_stamp is None:
+                        st.first_sent_stamp = _stamp_of(raw)
                     st.samples_sent += 1
                     if st.samples_sent % 1000 == 0:
                         self._sent_at = {s: t for s, t in self._sent_at.items() if now - t < _SENT_KEPT_S}

@@ -14,6 +14,8 @@ live: inputs and exchange are sensor-like: BEST_EFFORT, shallow. A late sample i
   estimated at 500 Hz over three runs, 10 deep 98.2-99.2 %: no clear gain.
 estimate: RELIABLE in both modes, so that a recorder gets every estimate; VOLATILE, since a
   late joiner wants new estimates, not history.
+join: RELIABLE and TRANSIENT_LOCAL, one deep: each robot's announcement, once, reaches the
+  robots that start after it too.
 """
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
@@ -40,4 +42,10 @@ def estimate_qos() -> QoSProfile:
                       reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
 
 
+def join_qos() -> QoSProfile:
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+JOIN_TOPIC = "/rospo/join"
 MODES = ("lockstep", "live")
