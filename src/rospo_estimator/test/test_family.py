@@ -214,3 +214,16 @@ def test_v_c_noise_at_the_mass_windows_ends_does_not_bias_the_mass():
     assert mass["ready_last_third"] == 1.0
     assert mass["rms_last_third"] < 1.2 * scores["oracle_causal"]["mass"], (mass, scores["oracle_causal"])
     assert mass["error_per_std"] < 1.5, mass
+
+
+def test_with_four_consensus_stages_an_agreement_average_that_jumps_is_not_published():
+    """Four stages (the default below 75 samples/s; here asked for at 100 Hz), 11 robots on a
+    random graph, noise-free: a robot's weight changing at once is a step into the agreement
+    average, and the cascade carried it into a neighbour's m, 6 % off for one sample with a std
+    of 2 % (gen_29024). An average that moves by more than its std from one sample to the next
+    is not taken (the robot's own value is): nothing beyond the targets is published."""
+    scores = judge(scenario(29024, noise="none"), consensus_order=4)
+    assert scores["rate_hz"] == 100.0 and scores["n"] == 11
+    for q, tol in zip(("mass", "inertia", "z_c"), (0.01, 0.01, 0.005)):
+        assert scores[q]["ready_last_third"] == 1.0 and scores[q]["rms_last_third"] < tol, (q, scores[q])
+        assert scores[q]["published_wrong"] == 0 and scores[q]["converged_wrong"] == 0, (q, scores[q])

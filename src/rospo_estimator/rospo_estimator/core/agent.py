@@ -190,6 +190,7 @@ class AgentEstimator:
         self._com: tuple[tuple[float, float], float, int, tuple[int, int]] = (NAN2, NAN, 0, (0, 0))
         self._session = 0                    # the stamp of our first sample: who we are since
         self._last_agreed: tuple[float, float, float, float] | None = None
+        self._averages = (NAN, NAN)          # the agreement average's J and m last sample (NaN: none)
 
     def neighbor_states(self) -> dict[int, tuple[int, tuple[float, float]]]:
         """Each neighbour's degree and velocity, from its newest message (for the excitation)."""
@@ -683,6 +684,7 @@ class AgentEstimator:
         self._com_held = None
         self._com = (NAN2, NAN, 0, (0, 0))
         self._last_agreed = None
+        self._averages = (NAN, NAN)
         p = self.params
         self._converged_steady = [Steady(int(p.converged_hold * 1e9)) for _ in range(3)]
         self._published_steady = [Steady(int(p.publish_hold * 1e9)) for _ in range(3)]
@@ -1106,11 +1108,18 @@ class AgentEstimator:
             # then our own. With pool_rotation our own J is already the team's, and the average
             # only adds its transients: with messages 100 ms late it swung by 3 % about a
             # pooled J that held within 0.2 %.
-            if (aw > floor and aj > 0.0 and 0.0 < ajs <= bound * aj
+            # So can one that moves by more than its std from one sample to the next, which no
+            # value of a constant does: a robot's weight changing at once sent a neighbour's m
+            # 6 % off for one sample, with a std of 2 % (four stages, 11 robots at 100 Hz).
+            last_j, last_m = self._averages
+            average_j = aj / aw if aw > floor and aj > 0.0 and 0.0 < ajs <= bound * aj else NAN
+            average_m = am / amw if amw > floor and am > 0.0 and 0.0 < ams <= bound * am else NAN
+            self._averages = (average_j, average_m)
+            if (average_j == average_j and not abs(average_j - last_j) > ajs / aw
                     and not (self._pool_reference and own.rotation_ok)):
-                inertia, inertia_std = aj / aw, ajs / aw
-            if amw > floor and am > 0.0 and 0.0 < ams <= bound * am:
-                mass, mass_std = am / amw, ams / amw
+                inertia, inertia_std = average_j, ajs / aw
+            if average_m == average_m and not abs(average_m - last_m) > ams / amw:
+                mass, mass_std = average_m, ams / amw
             if not (math.isnan(inertia) and math.isnan(mass)):
                 self._last_agreed = (inertia, inertia_std, mass, mass_std)
         return inertia, inertia_std, mass, mass_std, _converged_bits(self.params, inertia, inertia_std, com_std,
