@@ -136,7 +136,12 @@ class EstimatorParams:
         at 50 Hz, 9-12 robots fitted J 4-5 % off with three stages (the true totals: 0.1 %).
         Four there took the noise-free runs all in target from 70 to 74 of 84 (seeds 21000-21199
         and 24000-24199 at 50 Hz; lab 73 to 76); five there published more values beyond the
-        targets, and at 100 Hz four changed nothing."""
+        targets. At 100 Hz four changed nothing then; with stage 9 pooled over the team
+        (pool_rotation), whose residual holds the consensus' error, they took a 12-robot star
+        from a J std of 3.4 % (NaN, J 0.6 % off) to 0.9 % (J 0.03 % off, gen_29003), but on
+        the 4-robot rospo_noisy the closed loop tracked v_C 1.57 times the known-parameter
+        controller (1.5 is the goal), and after a death a robot's consensus of |z_i|^2 went
+        negative for a while: three stay there."""
         if self.consensus_order:
             return self.consensus_order
         return 4 if self.sample_time > 1.0 / 75.0 else 3
