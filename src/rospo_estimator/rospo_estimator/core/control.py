@@ -465,6 +465,10 @@ class AgentController:
         sy = sum(z[1] for z in e.departed.values())
         dx, dy = -sx / n_left, -sy / n_left
         s_left = s - sum(z[0] ** 2 + z[1] ** 2 for z in e.departed.values()) - n_left * (dx * dx + dy * dy)
+        if not s_left > 0.0:
+            # The consensus' sum of |z_k|^2 in a transient after the death, below the gone
+            # robots' share (with four consensus stages it went so; the law took its root).
+            return None
         v_c = velocity_at(velocity, omega, (zi[0] + zc[0], zi[1] + zc[1]))
         return (zi[0] - dx, zi[1] - dy), (zc[0] + dx, zc[1] + dy), s_left, v_c
 
