@@ -229,7 +229,9 @@ def test_a_robot_outside_the_graph_file_joins_a_live_run(tmp_path):
     for a in (1, 2, 3):
         rows = run.estimates[a]
         assert [e.sample for e in rows] == sorted(e.sample for e in rows), a          # never restarted
-        assert {e.team_size for e in rows if e.stamp_ns < first} == {3}, a
+        # (its first estimates can come before the recorder has matched its writer: 4 s is
+        # when its process was started, not when it first stepped)
+        assert {e.team_size for e in rows if e.stamp_ns < run.t0 + 4_000_000_000} == {3}, a
         assert {e.team_size for e in rows if e.stamp_ns > first + 1_000_000_000} == {4}, a
         assert rows[-1].rejected_messages == 0, a
     assert {e.team_size for e in run.estimates[4]} == {4}
