@@ -98,10 +98,7 @@ class AgentEstimator:
         self.timeout_ns = int(round(p.neighbor_timeout * 1e9))
         self.departure_ns = _DEPARTURE_TIMEOUTS * self.timeout_ns
         self._heard_at: dict[int, int] = {}   # own samples handled when each neighbour's newest message came
-        self.edges = {j: EdgeEstimator(p.sample_time, p.direction_threshold, p.direction_gain,
-                                       p.samples(p.length_window), p.length_limit,
-                                       p.length_settle_tol, p.samples(p.length_settle_time))
-                      for j in neighbors}
+        self.edges = {j: self._new_edge() for j in neighbors}
         self.centroid = CentroidConsensus(p.sample_time, p.rotate_centroid)
         pool = RotationFit.team_sums_size(p.rotation_friction) + 1 if p.pool_rotation else 0
         self.consensus = AverageConsensus(_CHANNELS, p.consensus_stages, pool)
@@ -243,14 +240,17 @@ class AgentEstimator:
             return
         p = self.params
         self.neighbors = tuple(sorted((*self.neighbors, j)))
-        self.edges[j] = EdgeEstimator(p.sample_time, p.direction_threshold, p.direction_gain,
-                                      p.samples(p.length_window), p.length_limit,
-                                      p.length_settle_tol, p.samples(p.length_settle_time))
+        self.edges[j] = self._new_edge()
         self._received[j] = deque(maxlen=_HISTORY)
         self._lags[j] = ArrivalLag(p.samples(_LAG_WINDOW))
         self._weights.clear()               # our degree changed
         self.joined_neighbors += 1
         self._joins += 1
+
+    def _new_edge(self) -> EdgeEstimator:
+        p = self.params
+        return EdgeEstimator(p.sample_time, p.direction_threshold, p.direction_gain, p.samples(p.length_window),
+                             p.length_limit, p.length_settle_tol, p.samples(p.length_settle_time))
 
     def _live(self, stamp_ns: int) -> list[tuple[int, ExchangeMessage]]:
         return [(j, m) for j, m in self._latest.items() if stamp_ns - m.stamp_ns <= self.timeout_ns]

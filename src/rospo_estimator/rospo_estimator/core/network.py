@@ -46,8 +46,7 @@ class NetworkRunner:
     def restart(self, agent_id: int) -> None:
         """Robot agent_id starts again from nothing, as a process that was killed and started
         again does: everything it had estimated, and its running sums, are lost."""
-        neighbors = self.graph.neighbors(agent_id) if agent_id in self.graph.agents else self.agents[agent_id].neighbors
-        self.agents[agent_id] = AgentEstimator(agent_id, neighbors, self.params)
+        self.agents[agent_id] = AgentEstimator(agent_id, _restart_neighbors(self, agent_id), self.params)
         self._outbox.pop(agent_id, None)
         self.dead.discard(agent_id)
 
@@ -133,7 +132,13 @@ class LiveNetwork:
 
     def restart(self, agent_id: int) -> None:
         """As NetworkRunner.restart; what it had sent and is still in flight arrives."""
-        self.agents[agent_id] = AgentEstimator(agent_id, self.graph.neighbors(agent_id), self.params)
+        self.agents[agent_id] = AgentEstimator(agent_id, _restart_neighbors(self, agent_id), self.params)
 
     def run(self, samples: Iterable[dict[int, Measurement]]) -> list[dict[int, Estimate | None]]:
         return [self.step(m) for m in samples]
+
+
+def _restart_neighbors(net, agent_id: int) -> tuple[int, ...]:
+    """Whom a restarted robot lists: its graph file's neighbours, or, for one that joined (in
+    no graph file), those it was started with."""
+    return net.graph.neighbors(agent_id) if agent_id in net.graph.agents else net.agents[agent_id].neighbors
