@@ -89,38 +89,32 @@ class PlatformSimulator:
         net = (sc.mass * ucx - fx, sc.mass * ucy - fy)
         torque = sc.inertia * u_w - tq
         c, s = math.cos(yaw), math.sin(yaw)
-        gx, gy = self.centroid_body
+        (gx, gy), z_body, z_norm2, n = self._pushing(t)
         zcx, zcy = c * gx - s * gy, s * gx + c * gy            # p_G - p_C, world
-        if self._arrivals and any(t < at for at in self._arrivals.values()):
-            return self._share_among_arrived(t, net, torque, c, s)
-        lam = (torque - (zcx * net[1] - zcy * net[0])) / self.z_norm2
-        n = len(self.body)
+        lam = (torque - (zcx * net[1] - zcy * net[0])) / z_norm2
         out = []
-        for bx, by in self.z_body:
-            zx, zy = c * bx - s * by, s * bx + c * by
+        for z in z_body:
+            if z is None:                                      # not at the load yet
+                out.append((0.0, 0.0))
+                continue
+            zx, zy = c * z[0] - s * z[1], s * z[0] + c * z[1]
             out.append((net[0] / n - lam * zy, net[1] / n + lam * zx))
-        if self._internal:
+        if self._internal and n == len(self.body):
             out = self._add_internal(t, out, c, s)
         return out
 
-    def _share_among_arrived(self, t: float, net, torque: float, c: float, s: float):
-        """The least-norm forces of the turrets at the load by time t (see Scenario.arrivals)
-        that give the net force and the torque about the CoM; nothing from the others."""
+    def _pushing(self, t: float):
+        """The turrets at the load by time t (see Scenario.arrivals), among which the operator's
+        wrench is shared least-norm: their centroid less the CoM (body frame), each turret's
+        offset from it (None for one not there yet), the sum of their squares, how many."""
+        if not (self._arrivals and any(t < at for at in self._arrivals.values())):
+            return self.centroid_body, self.z_body, self.z_norm2, len(self.body)
         here = [i for i in range(len(self.body)) if t >= self._arrivals.get(i + 1, 0.0)]
         gx = sum(self.body[i][0] for i in here) / len(here)
         gy = sum(self.body[i][1] for i in here) / len(here)
-        z = {i: (self.body[i][0] - gx, self.body[i][1] - gy) for i in here}
-        norm2 = sum(x * x + y * y for x, y in z.values())
-        wx, wy = c * gx - s * gy, s * gx + c * gy              # their centroid less the CoM, world
-        lam = (torque - (wx * net[1] - wy * net[0])) / norm2
-        out = []
-        for i in range(len(self.body)):
-            if i not in z:
-                out.append((0.0, 0.0))
-                continue
-            zx, zy = c * z[i][0] - s * z[i][1], s * z[i][0] + c * z[i][1]
-            out.append((net[0] / len(here) - lam * zy, net[1] / len(here) + lam * zx))
-        return out
+        z_body = [(bx - gx, by - gy) if i in here else None for i, (bx, by) in enumerate(self.body)]
+        norm2 = sum(z[0] * z[0] + z[1] * z[1] for z in z_body if z is not None)
+        return (gx, gy), z_body, norm2, len(here)
 
     def _add_internal(self, t, forces, c, s):
         """Squeeze forces: any pattern with zero sum and zero torque about the CoM."""
