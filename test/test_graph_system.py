@@ -222,17 +222,25 @@ def test_a_robot_outside_the_graph_file_joins_a_live_run(tmp_path):
     end, num_agents 3); agent 4 starts 4 s in, a process listing its neighbour 3 and
     num_agents 4. Agent 3 hears its announcement on /rospo/join and subscribes to it, takes it
     as a neighbour from its first message, and every robot counts four from then on
-    (team_size, flooded), without any of them restarting. Agent 4 finds its edge and the rate."""
+    (team_size, flooded within half a second of samples), without any of them restarting.
+    Agent 4 finds its edge and the rate."""
     run = FaultRun(tmp_path, 20.0, "--join", "4@4")
     first = min(e.stamp_ns for e in run.estimates[4])
     assert (first - run.t0) * 1e-9 > 4.0, "agent 4 starts 4 s in"
+    # When agent 3 first hears agent 4 is up to DDS discovery of the subscription it makes on
+    # the announcement (tens of ms here, over a second on a loaded machine): the test judges
+    # what follows from that moment, the flood over the path 3-2-1, in samples.
+    heard = min(e.stamp_ns for e in run.estimates[3] if e.team_size == 4)
+    assert heard >= first
     for a in (1, 2, 3):
         rows = run.estimates[a]
         assert [e.sample for e in rows] == sorted(e.sample for e in rows), a          # never restarted
         # (its first estimates can come before the recorder has matched its writer: 4 s is
         # when its process was started, not when it first stepped)
         assert {e.team_size for e in rows if e.stamp_ns < run.t0 + 4_000_000_000} == {3}, a
-        assert {e.team_size for e in rows if e.stamp_ns > first + 1_000_000_000} == {4}, a
+        sizes = [e.team_size for e in sorted(rows, key=lambda e: e.stamp_ns)]
+        assert sizes == sorted(sizes), a                                              # never counts fewer again
+        assert {e.team_size for e in rows if e.stamp_ns > heard + 500_000_000} == {4}, a
         assert rows[-1].rejected_messages == 0, a
     assert {e.team_size for e in run.estimates[4]} == {4}
     late = run.after(4, 12.0)
