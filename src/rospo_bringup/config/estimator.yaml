@@ -10,6 +10,7 @@
     length_settle_time: 5.0
     rotate_centroid: true
     consensus_order: 0          # 0: by the rate, 4 stages below 75 samples/s, 3 from there
+    wrench_consensus_order: 0   # the net force and torque alone; 0: 4 below 150 samples/s, else as above
     agreement: true
     pool_rotation: true         # stage 9 on the team's mean normal equations (set alike everywhere)
     rotation_friction: "auto"

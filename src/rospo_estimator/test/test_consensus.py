@@ -59,6 +59,29 @@ def test_higher_order_tracks_a_moving_mean_better():
     assert worst[0] > 5 * worst[1] > 25 * worst[2]
 
 
+def test_leading_channels_run_their_own_stages_and_the_others_are_untouched():
+    """Channel 0 runs four stages, channel 1 two: channel 1 is bit for bit a two-stage
+    consensus of its own, channel 0 keeps its sum and tracks better than with two."""
+    refs = lambda k, a: 3.0 * math.sin(0.02 * k + a)  # noqa: E731
+    mixed = {a: AverageConsensus(2, 2, leading=1, leading_order=4) for a in GRAPH.agents}
+    plain = {a: AverageConsensus(1, 2) for a in GRAPH.agents}
+    assert len(mixed[1].flow) == 2 * 2 + 2
+    worst = {"mixed": 0.0, "plain": 0.0}
+    for k in range(2000):
+        sent = {a: list(n.flow) for a, n in mixed.items()}
+        sent_plain = {a: list(n.flow) for a, n in plain.items()}
+        for a in GRAPH.agents:
+            mixed[a].step([refs(k, a), refs(k, a)], [(weight(a, j), sent[j]) for j in GRAPH.neighbors(a)])
+            plain[a].step([refs(k, a)], [(weight(a, j), sent_plain[j]) for j in GRAPH.neighbors(a)])
+            assert mixed[a].value[1] == plain[a].value[0]
+        mean = sum(refs(k, a) for a in GRAPH.agents) / 5
+        if k >= 1000:
+            worst["mixed"] = max(worst["mixed"], max(abs(n.value[0] - mean) for n in mixed.values()))
+            worst["plain"] = max(worst["plain"], max(abs(n.value[0] - mean) for n in plain.values()))
+    assert sum(n.value[0] for n in mixed.values()) == pytest.approx(5 * mean, abs=1e-9)
+    assert worst["mixed"] < worst["plain"] / 10
+
+
 def test_lost_messages_only_delay_the_sum():
     rng = random.Random(4)
     refs = lambda k, a: float(a)  # noqa: E731

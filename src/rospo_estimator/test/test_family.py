@@ -227,3 +227,15 @@ def test_with_four_consensus_stages_an_agreement_average_that_jumps_is_not_publi
     for q, tol in zip(("mass", "inertia", "z_c"), (0.01, 0.01, 0.005)):
         assert scores[q]["ready_last_third"] == 1.0 and scores[q]["rms_last_third"] < tol, (q, scores[q])
         assert scores[q]["published_wrong"] == 0 and scores[q]["converged_wrong"] == 0, (q, scores[q])
+
+
+def test_a_slow_star_at_100_hz_fits_j_with_a_fourth_stage_on_the_net_wrench():
+    """Twelve robots on a star at 100 Hz, noise-free, hard Coulomb friction: the pooled stage
+    9's residual holds the consensus' tracking error of the net torque, and with three stages
+    its J std stayed at 3.4 % to the end (J and z_C NaN throughout). The net wrench runs four
+    below 150 samples/s (the centroid and the counts three): J and z_C are published, in target."""
+    scores = judge(scenario(29003, noise="none"))
+    assert scores["rate_hz"] == 100.0 and scores["n"] == 12 and scores["graph"] == "star"
+    for q, tol in zip(("mass", "inertia", "z_c"), (0.01, 0.01, 0.005)):
+        assert scores[q]["ready_last_third"] == 1.0 and scores[q]["rms_last_third"] < tol, (q, scores[q])
+        assert scores[q]["published_wrong"] == 0 and scores[q]["converged_wrong"] == 0, (q, scores[q])

@@ -101,7 +101,7 @@ class AgentEstimator:
         self.edges = {j: self._new_edge() for j in neighbors}
         self.centroid = CentroidConsensus(p.sample_time, p.rotate_centroid)
         pool = RotationFit.team_sums_size(p.rotation_friction) + 1 if p.pool_rotation else 0
-        self.consensus = AverageConsensus(_CHANNELS, p.consensus_stages, pool)
+        self.consensus = AverageConsensus(_CHANNELS, p.consensus_stages, pool, 3, p.wrench_consensus_stages)
         self._pool_reference = [0.0] * pool        # own sums, team frame
         self._consensus_mean: list[float] = []     # every channel's mean this sample, the pool's last
         stride = p.samples(p.fit_row_period)

@@ -16,6 +16,11 @@ X_i(k-1) would be off by W_ij x_j, a third of the mean, at every step the timing
 For the same reason a robot whose input samples were lost adds its output once for each sample
 time it missed (held): its sums stay sums over sample times, comparable with its neighbours'.
 
+The first `leading` channels can run more stages than the others, `leading_order` in all:
+for references whose tracking error matters most (the net wrench the fits take), while the
+others (the centroid, the counts) keep fewer, whose error is smaller than the noise more
+stages would pass through.
+
 `single` more channels, after the cascaded ones, have one stage only: for references that
 change slowly (the fits' normal equations, which pool_rotation averages), where one stage
 tracks well and more would only cost bytes.
@@ -23,16 +28,21 @@ tracks well and more would only cost bytes.
 
 
 class AverageConsensus:
-    def __init__(self, dimension: int, order: int = 1, single: int = 0):
+    def __init__(self, dimension: int, order: int = 1, single: int = 0, leading: int = 0, leading_order: int = 0):
         if order < 1:
             raise ValueError(f"consensus order must be at least 1, got {order}")
+        if not 0 <= leading <= dimension:
+            raise ValueError(f"leading channels must be within the {dimension} cascaded ones, got {leading}")
+        extra = max(0, leading_order - order) if leading else 0
         self.dimension = dimension
         self.order = order
         self.single = single
         # The channels each stage runs over, in the order of their sums in the flow.
-        self._spans = [(0, dimension)] * order + ([(dimension, dimension + single)] if single else [])
-        self.value = [0.0] * (dimension + single)           # the estimated means: the last stage's
-        self.flow = [0.0] * (dimension * order + single)    # running sums of every stage, sent to neighbours
+        self._spans = ([(0, dimension)] * order + [(0, leading)] * extra
+                       + ([(dimension, dimension + single)] if single else []))
+        self.value = [0.0] * (dimension + single)           # the estimated means: each channel's last stage's
+        # running sums of every stage, sent to neighbours
+        self.flow = [0.0] * (dimension * order + leading * extra + single)
 
     def step(self, reference: list[float], neighbor_flows, samples: int = 1) -> list[float]:
         """reference: r_i(k), the cascaded channels' then the single ones; neighbor_flows: per

@@ -31,6 +31,9 @@ class EstimatorParams:
     # Stages 7-8: stages of the cascaded dynamic average consensus (1 = the thesis' algorithm);
     # 0 chooses by the rate (consensus_stages): 4 below 75 samples/s, 3 from there.
     consensus_order: int = 0
+    # Stages for the net force and torque alone (the fits' inputs), at least consensus_order's;
+    # 0 chooses by the rate (wrench_consensus_stages): 4 below 150 samples/s, else as the others.
+    wrench_consensus_order: int = 0
     # Scales every robot's consensus corrections (set it alike at every robot, so that the sums
     # stay exact). Each edge already scales its own by its measured lag L, the older end's, by
     # min(1, 0.6 pi / (2 L - 1)) (0.63 at 2 samples, 0.38 at 3, 0.27 at 4): without it, messages
@@ -119,6 +122,9 @@ class EstimatorParams:
                 raise ValueError(f"{name} must be positive, got {getattr(self, name)}")
         if self.consensus_order < 0:
             raise ValueError(f"consensus_order must be at least 0 (0: by the rate), got {self.consensus_order}")
+        if self.wrench_consensus_order and self.wrench_consensus_order < self.consensus_stages:
+            raise ValueError(f"wrench_consensus_order must be at least the other channels' "
+                             f"{self.consensus_stages} stages (or 0: by the rate), got {self.wrench_consensus_order}")
         if not 0.0 < self.consensus_gain <= 1.0:
             raise ValueError(f"consensus_gain must be in (0, 1], got {self.consensus_gain}")
         for name in ("converged_hold", "publish_hold"):
@@ -136,15 +142,29 @@ class EstimatorParams:
         at 50 Hz, 9-12 robots fitted J 4-5 % off with three stages (the true totals: 0.1 %).
         Four there took the noise-free runs all in target from 70 to 74 of 84 (seeds 21000-21199
         and 24000-24199 at 50 Hz; lab 73 to 76); five there published more values beyond the
-        targets. At 100 Hz four changed nothing then; with stage 9 pooled over the team
-        (pool_rotation), whose residual holds the consensus' error, they took a 12-robot star
-        from a J std of 3.4 % (NaN, J 0.6 % off) to 0.9 % (J 0.03 % off, gen_29003), but on
-        the 4-robot rospo_noisy the closed loop tracked v_C 1.57 times the known-parameter
-        controller (1.5 is the goal), and after a death a robot's consensus of |z_i|^2 went
-        negative for a while: three stay there."""
+        targets. At 100 Hz four on every channel took a 12-robot star from a J std of 3.4 %
+        (NaN) to 0.9 % (gen_29003), but on the 4-robot rospo_noisy the closed loop tracked v_C
+        1.57 times the known-parameter controller (1.5 is the goal), and after a death a
+        robot's consensus of |z_i|^2 went negative for a while: three stay there, and the net
+        wrench alone runs four (wrench_consensus_stages; the loop then tracks at 1.43)."""
         if self.consensus_order:
             return self.consensus_order
         return 4 if self.sample_time > 1.0 / 75.0 else 3
+
+    @property
+    def wrench_consensus_stages(self) -> int:
+        """The stages the net force and torque run. The fits see the consensus' tracking error
+        of these three channels alone, and stage 9 pooled over the team (pool_rotation) holds it
+        in its residual: a fourth stage at 100 Hz took a 12-robot star from a J std of 3.4 %
+        (NaN) to 0.9 % (J 0.2 % off, gen_29003), and the noise-free runs all three in target of
+        29000-29029 from 26 to 27 (lab 25 to 26, z_C's oracle ratio 1.51 to 1.39); on the 100
+        Hz members of 30000-30079, 10 to 11 of 14 (lab 12 to 13), none published beyond the
+        targets. The centroid, the counts and |z_i|^2 keep consensus_stages (above)."""
+        if self.wrench_consensus_order:
+            return self.wrench_consensus_order
+        if self.consensus_order:
+            return self.consensus_order
+        return max(self.consensus_stages, 4 if self.sample_time > 1.0 / 150.0 else 3)
 
     def samples(self, seconds: float) -> int:
         return max(1, int(round(seconds / self.sample_time)))
