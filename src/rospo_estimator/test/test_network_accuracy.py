@@ -196,6 +196,42 @@ def test_long_and_jittered_delays_keep_the_centroid_and_the_fits():
         assert shown > 0.3 * len(results), (a, shown)
 
 
+class _PhasedDelays(LiveNetwork):
+    """Messages 0-1 samples late for 5 s, then 2-4 late for 5 s, and so on: every edge's lag,
+    and with it its consensus gain (AgentEstimator._lag_factor), changes every 5 s."""
+
+    def _delay(self) -> int:
+        return self.rng.randint(0, 1) if self._k // 500 % 2 == 0 else self.rng.randint(2, 4)
+
+
+def test_a_consensus_gain_that_changes_with_the_lag_does_not_hold_the_fits():
+    """A gain change puts the leader's running sums off their balance, and the robots the
+    consensus counts swing for a few samples (4 to 1.4-15 live at 500 Hz). Taken at once for a
+    split team, that held the fits 59 times in this run: J published only from 60 s, m never.
+    The count must differ from n for half a second: the fits then never hold, and J and m are
+    published from about 45 s, within the lab targets (m 1.5 %; steady lags: 0.4 %)."""
+    traj = simulated("rospo_noisy")
+    graph = Graph.build(range(1, 5), traj.scenario.edges)
+    net = _PhasedDelays(graph, EstimatorParams(num_agents=4), seed=3)
+    held, settled, results = 0, False, []
+    for sample in agent_samples(traj):
+        results.append(net.step(sample))
+        age = net.agents[1].team_age
+        held += settled and age == 0
+        settled = age > 0
+    assert held == 0
+    sc = traj.scenario
+    for a in graph.agents:
+        first = {q: next(k for k, r in enumerate(results) if r[a] is not None and math.isfinite(getattr(r[a], q)))
+                 for q in ("mass", "inertia")}
+        assert max(first.values()) < 50 * 100, (a, first)
+    for a, (mass, inertia, com, shown) in _published_errors(results, traj).items():
+        assert mass < 0.05 and inertia < 0.05 and com < 0.02, (a, mass, inertia, com)
+    final = results[-1]
+    assert all(abs(final[a].mass / sc.mass - 1) < 0.05 and abs(final[a].inertia / sc.inertia - 1) < 0.05
+               for a in graph.agents)
+
+
 def test_a_delay_of_100_ms_keeps_the_kinematics_and_the_fits():
     """Messages 9-11 samples late (100 ms at 100 Hz). z_i and the rate hold (before, z_i was
     3 cm off and never settled: each edge vector was turned by one sample where it was ten

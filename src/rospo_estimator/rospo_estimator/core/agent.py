@@ -79,6 +79,7 @@ _MAX_LOSS = 0.15       # ... and above which this robot holds the team's fits
 # stayed within this of one whole number, more than the team size, for this long, s.
 _COUNT_TOLERANCE = 0.05
 _COUNT_HOLD = 1.0
+_MISCOUNT_HOLD = 0.5   # s the count must differ from n before the fits hold (_team_incomplete)
 
 
 class AgentEstimator:
@@ -114,6 +115,8 @@ class AgentEstimator:
         self.mass = MassFit(*self._mass_args)
         self.team_size = p.num_agents         # the robots the totals count: n, more once one joins
         self._count_since: tuple[int, int] | None = None    # (count, since stamp) above team_size
+        self._miscount_since: int | None = None              # stamp since the count differs from n
+        self._miscounted_long = False                        # ... for _MISCOUNT_HOLD: the fits hold
         self._joins = 0                        # neighbours added since the last step
         self._wrench_history: deque[tuple[tuple[float, float], float]] = deque(maxlen=max(2, p.fit_input_delay + 1))
         self._frame_edge: int | None = None   # the neighbour whose edge direction is the body frame
@@ -673,6 +676,12 @@ class AgentEstimator:
         if size > self.team_size:
             self.team_size = size
             self._restart_fits()
+        if not self._miscounted():
+            self._miscount_since = None
+        elif self._miscount_since is None:
+            self._miscount_since = stamp
+        self._miscounted_long = (self._miscount_since is not None
+                                 and stamp - self._miscount_since >= _MISCOUNT_HOLD * 1e9)
 
     def _restart_fits(self) -> None:
         """Stages 9-11 from nothing, as at start-up: what they held is about another team."""
@@ -711,14 +720,22 @@ class AgentEstimator:
     def team_split(self) -> bool:
         """A robot is known gone and the robots the consensus counts fall short of n: a death
         cut the graph in parts (or has not been taken in yet: for a few samples after each)."""
-        return bool(self.departed) and self._team_incomplete()
+        return bool(self.departed) and self._miscounted()
 
-    def _team_incomplete(self) -> bool:
+    def _miscounted(self) -> bool:
         """Whether the robots the consensus counts (members per robot, over the share of the
         leader's 1) differ from n: where a death cut the graph in two, or a robot joined and is
-        not taken in yet, or num_agents is wrong. The totals are then wrong, and the fits hold."""
+        not taken in yet, or num_agents is wrong; or, for a few samples, where an edge's gain
+        changed with its lag (_lag_factor): the leader's running sums are then off their
+        balance, and its share swings (0.25 to 0.06-0.54 on 4 robots at 500 Hz, live)."""
         counted = self._counted()
         return not abs(counted - self.team_size) <= 0.5
+
+    def _team_incomplete(self) -> bool:
+        """The count has differed from n for _MISCOUNT_HOLD: the totals are wrong, and the fits
+        hold. Not at once: live at 500 Hz, the swings of a gain change held the fits every few
+        hundred milliseconds, and J was published 20 s later than in lockstep, m never."""
+        return self._miscounted_long
 
     def _custody(self) -> dict[int, tuple[float, float]]:
         """The z (world, this sample) of the gone neighbours this robot stands for in the

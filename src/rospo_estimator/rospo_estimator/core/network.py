@@ -118,11 +118,15 @@ class LiveNetwork:
             for j in self.agents[a].neighbors:
                 if self.rng.random() >= self.loss:
                     self._seq += 1
-                    due = max(self._k + self.rng.randint(self.min_delay, self.max_delay), self._link_due.get((a, j), 0))
+                    due = max(self._k + self._delay(), self._link_due.get((a, j), 0))
                     self._link_due[(a, j)] = due
                     self._in_flight.append((due, self._seq, j, message))
         self._k += 1
         return estimates
+
+    def _delay(self) -> int:
+        """A message's delay, in samples (a subclass can make it follow the sample, self._k)."""
+        return self.rng.randint(self.min_delay, self.max_delay)
 
     def join(self, agent_id: int, neighbors: Sequence[int]) -> None:
         """As NetworkRunner.join: its messages go to the neighbours it lists, who then list it."""
