@@ -229,3 +229,43 @@ def test_an_agent_takes_its_inputs_as_one_message_or_the_pair_and_each_sample_on
     assert int(rejected) == 0
     assert int(pair) == 0               # the pair left, so that a bridge can stop sending it
     assert "agent 2: inputs from /agent_2/input" in agent.output()
+
+
+LOCKSTEP_FEEDER = r'''
+import time, rclpy
+from rospo_msgs.msg import AgentInput
+from rospo_estimator.nodes import qos
+rclpy.init()
+node = rclpy.create_node("lockstep_feeder")
+both = node.create_publisher(AgentInput, "/agent_2/input", qos.publisher_qos("lockstep"))
+WAIT_FOR = ("/agent_2/input",)
+''' + WAIT_FOR_AGENT + r'''
+for k in range(5):
+    i = AgentInput()
+    i.header.stamp.sec, i.header.stamp.nanosec, i.header.frame_id = 100, k * 10_000_000, "world"
+    i.velocity.x, i.force.y = 0.1, 0.5
+    both.publish(i)
+end = time.monotonic() + 3.5
+while time.monotonic() < end:
+    rclpy.spin_once(node, timeout_sec=0.05)
+'''
+
+
+def test_a_lockstep_agent_says_which_neighbour_message_its_next_sample_waits_for():
+    """Lockstep steps sample k once every neighbour's message k-1 is in: with neighbours that
+    never speak, sample 0 is stepped and sample 1 waits; the agent names what for, once a
+    second, so that a stalled graph shows where it is stuck."""
+    agent = Process(agent_command("agent_id:=2", "neighbors:=[1,3]", "num_agents:=4", "sample_time:=0.01",
+                                  "mode:=lockstep"), "agent-lockstep-wait")
+    feeder = python(LOCKSTEP_FEEDER, "lockstep-feeder")
+    try:
+        assert feeder.wait(timeout=60) == 0, feeder.output() + agent.output()
+    finally:
+        feeder.stop()
+        agent.stop()
+    out = agent.output()
+    lines = [line for line in out.splitlines() if "has waited" in line]
+    assert lines and all("agent 2: sample 1 has waited" in line and "for message 0 of neighbour(s) [1, 3] "
+                         "(4 input samples queued)" in line for line in lines), out
+    assert len(lines) <= 4, lines                  # once a second, not once per sample
+    assert "agent 2: 1 samples handled" in out, out

@@ -328,7 +328,10 @@ def test_lockstep_survives_a_stalled_player_to_the_last_bit(tmp_path):
     finally:
         if proc.poll() is None:
             proc.kill()
-    assert proc.returncode == 0, stderr[-3000:] + stdout[-2000:]
+    # Should it stall, the agents' own logs say what each waited for (one line a second).
+    logs = "".join(f"\n--- {p.name}\n" + "".join(p.read_text().splitlines(keepends=True)[-8:])
+                   for p in sorted((out / "logs").glob("*.log")))
+    assert proc.returncode == 0, stderr[-3000:] + stdout[-2000:] + logs
     assert "no input sample for" in log.read_text(), "the stall did not happen"
     played = read_estimates(out / "estimates")
     reference = offline_estimates(exp)

@@ -134,6 +134,7 @@ class AgentNode(Node):
         self._monitor = DegradationMonitor(agent_id)
         self._trace = _open_trace(agent_id)
         self._last_input: float | None = None         # monotonic time of the last input sample
+        self._stepped_at = time.monotonic()            # ... and of the last sample stepped
         self.create_timer(1.0, self._watch_inputs)
         if self._estimate_period_ns:
             self.create_timer(_HELD_S, self._publish_held)
@@ -288,6 +289,7 @@ class AgentNode(Node):
                         del box[old]
             sample = self._ready.popleft()
             self._stepped_stamp = sample.stamp_ns
+            self._stepped_at = time.monotonic()
             self._check_rate(sample.stamp_ns)
             if self._trace is not None:
                 self._trace.write(trace_line(sample, inbox, self._kept_inputs))
@@ -347,9 +349,19 @@ class AgentNode(Node):
         self._kept_inputs[j] = input_from_raw(raw)
 
     def _watch_inputs(self) -> None:
-        """Once a second: say so while input samples have stopped coming (they had come)."""
+        """Once a second: say so while input samples have stopped coming (they had come), and
+        in lockstep while a sample that came waits for its neighbours' messages."""
         if self._last_input is None:
             return
+        waiting = time.monotonic() - self._stepped_at
+        if self.mode == "lockstep" and self._ready and self._sample_time_known and waiting > 1.0:
+            k = self.core.sample
+            missing = sorted(j for j, box in self._inbox.items() if k > 0 and k - 1 not in box)
+            what = (f"message {k - 1} of neighbour(s) {missing}" if missing else
+                    "the reference" if self._reference_behind(self._ready[0].stamp_ns) else None)
+            if what:
+                self.get_logger().warning(f"agent {self.agent_id}: sample {k} has waited {waiting:.0f} s for {what} "
+                                          f"({len(self._ready)} input samples queued)")
         quiet = time.monotonic() - self._last_input
         if quiet > 1.0 and self._combined:        # rospo's bridge gone: listen to the pair again
             self._combined = False

@@ -85,6 +85,7 @@ class Player(Node):
         if self._writer is not None:
             self._writer.__enter__()
         self._progress_at = time.monotonic()         # last time any agent handled a sample
+        self._heard_at_progress = 0                  # estimates received by then
         with Reader(bag) as reader:
             self.topics = {c.topic: c.msgtype for c in reader.connections}
             self.total = sum(c.msgcount for c in reader.connections if c.topic == grid_topic)
@@ -160,6 +161,7 @@ class Player(Node):
         bar = Progress(self.total) if progress else None
         st = self.stats
         start = self._progress_at = time.monotonic()
+        self._heard_at_progress = sum(self.received.values())
         bag_t0 = None
         with Reader(self.bag) as reader:
             for conn, bag_time, raw in reader.messages():
@@ -204,13 +206,17 @@ class Player(Node):
             now = time.monotonic()
             if value != last_value:
                 last_value, waited_from, self._progress_at = value, now, now
+                self._heard_at_progress = sum(self.received.values())
                 continue
             if dead is not None and dead():
                 raise RuntimeError(f"node process(es) died: {dead()}")
             if count_stall and self.mode == "lockstep" and now - self._progress_at > GIVE_UP_S:
                 lagging = sorted(a for a, h in self.handled.items() if h < self.stats.samples_sent - self.window)
+                # Whether estimates still came (agents stepping nothing new) or none did (this
+                # process hears nothing): the two look alike from here otherwise.
+                heard = sum(self.received.values()) - self._heard_at_progress
                 raise RuntimeError(f"lockstep stalled at sample {self.stats.samples_sent}: agent(s) {lagging} "
-                                   f"handled nothing for {GIVE_UP_S:.0f} s")
+                                   f"handled nothing for {GIVE_UP_S:.0f} s ({heard} estimates came in that time)")
             if now - waited_from > stall_timeout:
                 if count_stall:
                     self.stats.stalls += 1
