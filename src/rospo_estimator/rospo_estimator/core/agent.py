@@ -54,8 +54,9 @@ _AGREED = ("w_rotation", "inertia", "inertia_std", "w_mass", "mass", "mass_std")
 # the control law needs (control.py).
 _CENTROID = ("z_x", "z_y", "members", "leader")
 _DYNAMICS = CONVERGED_MASS | CONVERGED_INERTIA | CONVERGED_Z_C
-_CHANNELS = 3 + len(_AGREED) + len(_CENTROID) + 1
-_CENTROID_AT = 3 + len(_AGREED)
+_WRENCH = 3            # the net force x, y and torque of stages 7-8: the consensus' first channels
+_CHANNELS = _WRENCH + len(_AGREED) + len(_CENTROID) + 1
+_CENTROID_AT = _WRENCH + len(_AGREED)
 # With pool_rotation, single-stage channels after those: stage 9's normal equations in the team
 # frame and each model's own residual (15 + 5 + 2 + up to 3, NestedLeastSquares.sums), and 1 for
 # a robot that has rows in them, so that the mean over the robots with rows is known.
@@ -102,7 +103,7 @@ class AgentEstimator:
         self.edges = {j: self._new_edge() for j in neighbors}
         self.centroid = CentroidConsensus(p.sample_time, p.rotate_centroid)
         pool = RotationFit.team_sums_size(p.rotation_friction) + 1 if p.pool_rotation else 0
-        self.consensus = AverageConsensus(_CHANNELS, p.consensus_stages, pool, 3, p.wrench_consensus_stages)
+        self.consensus = AverageConsensus(_CHANNELS, p.consensus_stages, pool, _WRENCH, p.wrench_consensus_stages)
         self._pool_reference = [0.0] * pool        # own sums, team frame
         self._consensus_mean: list[float] = []     # every channel's mean this sample, the pool's last
         stride = p.samples(p.fit_row_period)
@@ -1118,7 +1119,7 @@ class AgentEstimator:
                 inertia, inertia_std, mass, mass_std = self._last_agreed
         elif self.params.agreement:
             floor = 0.5 / self.team_size      # half a robot of the smallest weight, 1
-            aw, aj, ajs, amw, am, ams = mean[3:3 + len(_AGREED)]
+            aw, aj, ajs, amw, am, ams = mean[_WRENCH:_CENTROID_AT]
             bound = self.params.publish_relative_std
             # A transient of the average (a robot's weight changing at once) can give a value
             # that is not physical (a std not above 0 too), or one less sure than the publishing bound:
