@@ -57,6 +57,19 @@ def agent_command(*params):
     return [str(executable_path(spec)), *args]
 
 
+def run_fed(feeder_code: str, feeder_name: str, params, agent_name: str, timeout: float = 90):
+    """An agent started with params and a feeder script that drives it; once the feeder is done
+    (it must exit 0), both are stopped: (agent, feeder), their output kept."""
+    agent = Process(agent_command(*params), agent_name)
+    feeder = python(feeder_code, feeder_name)
+    try:
+        assert feeder.wait(timeout=timeout) == 0, feeder.output() + agent.output()
+    finally:
+        feeder.stop()
+        agent.stop()
+    return agent, feeder
+
+
 def test_the_spec_command_line_starts_a_robot_that_survives_silent_neighbours():
     agent = Process(agent_command("agent_id:=2", "neighbors:=[1,3]", "num_agents:=4"), "agent2")
     feeder = python(FEEDER, "feeder")
@@ -82,14 +95,8 @@ def test_the_spec_command_line_starts_a_robot_that_survives_silent_neighbours():
 def test_a_live_agent_publishes_at_most_estimate_rate_and_always_its_last_estimate():
     """At 500 Hz an estimate per sample costs more than two cores have (README, Live
     reliability): a live agent estimates every sample and publishes estimate_rate a second."""
-    agent = Process(agent_command("agent_id:=2", "neighbors:=[1,3]", "num_agents:=4", "estimate_rate:=20.0"),
-                    "agent2-rate")
-    feeder = python(FEEDER, "feeder")
-    try:
-        assert feeder.wait(timeout=90) == 0, feeder.output() + agent.output()
-    finally:
-        feeder.stop()
-        agent.stop()
+    agent, feeder = run_fed(FEEDER, "feeder", ("agent_id:=2", "neighbors:=[1,3]", "num_agents:=4",
+                                               "estimate_rate:=20.0"), "agent2-rate")
     line = next(line for line in feeder.output().splitlines() if line.startswith("SAMPLES"))
     samples = [int(s) for s in line.split()[1].split(",")]
     _, _, _, exchanged, _, _ = next(line for line in feeder.output().splitlines() if line.startswith("ESTIMATES")).split()
@@ -216,13 +223,8 @@ print("STAMPS", ",".join(map(str, stamps)), "REJECTED", max(e.rejected_samples f
 
 
 def test_an_agent_takes_its_inputs_as_one_message_or_the_pair_and_each_sample_once():
-    agent = Process(agent_command("agent_id:=2", "neighbors:=[1,3]", "num_agents:=4", "sample_time:=0.01"), "agent2")
-    feeder = python(SWITCHER, "switcher")
-    try:
-        assert feeder.wait(timeout=90) == 0, feeder.output() + agent.output()
-    finally:
-        feeder.stop()
-        agent.stop()
+    agent, feeder = run_fed(SWITCHER, "switcher", ("agent_id:=2", "neighbors:=[1,3]", "num_agents:=4",
+                                                   "sample_time:=0.01"), "agent2")
     line = next(line for line in feeder.output().splitlines() if line.startswith("STAMPS"))
     _, stamps, _, rejected, _, pair = line.split()
     assert [int(s) for s in stamps.split(",")] == list(range(60))    # every sample, once, in order
@@ -255,14 +257,9 @@ def test_a_lockstep_agent_says_which_neighbour_message_its_next_sample_waits_for
     """Lockstep steps sample k once every neighbour's message k-1 is in: with neighbours that
     never speak, sample 0 is stepped and sample 1 waits; the agent names what for, once a
     second, so that a stalled graph shows where it is stuck."""
-    agent = Process(agent_command("agent_id:=2", "neighbors:=[1,3]", "num_agents:=4", "sample_time:=0.01",
-                                  "mode:=lockstep"), "agent-lockstep-wait")
-    feeder = python(LOCKSTEP_FEEDER, "lockstep-feeder")
-    try:
-        assert feeder.wait(timeout=60) == 0, feeder.output() + agent.output()
-    finally:
-        feeder.stop()
-        agent.stop()
+    agent, _ = run_fed(LOCKSTEP_FEEDER, "lockstep-feeder", ("agent_id:=2", "neighbors:=[1,3]", "num_agents:=4",
+                                                             "sample_time:=0.01", "mode:=lockstep"),
+                       "agent-lockstep-wait", timeout=60)
     out = agent.output()
     lines = [line for line in out.splitlines() if "has waited" in line]
     assert lines and all("agent 2: sample 1 has waited" in line and "for message 0 of neighbour(s) [1, 3] "
