@@ -24,6 +24,9 @@
     fit_row_period: 0.02
     fit_solve_period: 0.1
     friction_f_critical: 10.0
+    friction_slow_rate: 0.1     # rad/s and m/s: rows of windows spent below these, where a load
+    friction_slow_speed: 0.04   # creeps or sticks, weigh less; 0 turns it off
+    friction_slow_share: 0.5    # ... down to 0 at this share of the window
     fit_input_delay: 2
     fit_delay: 2.0
     publish_relative_std: 0.1

@@ -5,6 +5,7 @@ import random
 import numpy as np
 import pytest
 
+from rospo_estimator.core.friction import slow_weight
 from rospo_estimator.core.least_squares import NestedLeastSquares
 from rospo_estimator.core.mass_fit import MassFit
 from rospo_estimator.core.rotation_fit import RotationFit
@@ -13,9 +14,22 @@ TS = 0.01
 J, C = 0.6, (0.05, -0.03)         # inertia, z_C in the body frame
 
 
-def rotating_load(seconds, viscous=0.0, coulomb=0.0, noise=0.0, seed=1):
+def hard_friction(viscous, coulomb):
+    return lambda omega: viscous * omega + coulomb * max(-1, min(1, omega / 1e-3))
+
+
+def stribeck_friction(viscous, coulomb, breakaway, speed):
+    """Breakaway above the sliding level near rest, and a hard sign: a creeping load sticks."""
+    def friction(omega):
+        level = coulomb + (breakaway - coulomb) * math.exp(-(omega / speed) ** 2)
+        return viscous * omega + level * max(-1.0, min(1.0, omega / 1e-3))
+    return friction
+
+
+def rotating_load(seconds, viscous=0.0, coulomb=0.0, noise=0.0, seed=1, friction=None):
     """(omega, body frame, net force, eta) per sample of a load under a rich torque, integrated
     finely; forces held over each sample. Friction uses a hard sign, not the fit's tanh."""
+    friction = friction or hard_friction(viscous, coulomb)
     rng = random.Random(seed)
     omega, yaw = 0.5, 0.3
     out = []
@@ -28,14 +42,14 @@ def rotating_load(seconds, viscous=0.0, coulomb=0.0, noise=0.0, seed=1):
         for _ in range(20):
             c, s = math.cos(yaw), math.sin(yaw)
             zc = (c * C[0] - s * C[1], s * C[0] + c * C[1])
-            torque = eta + zc[0] * f[1] - zc[1] * f[0] - viscous * omega - coulomb * max(-1, min(1, omega / 1e-3))
+            torque = eta + zc[0] * f[1] - zc[1] * f[0] - friction(omega)
             omega += TS / 20 * torque / J
             yaw += TS / 20 * omega
     return out
 
 
-def fit_rotation(data, friction="auto"):
-    fit = RotationFit(TS, 150, 2, math.inf, friction)
+def fit_rotation(data, friction="auto", slow_rate=0.0):
+    fit = RotationFit(TS, 150, 2, math.inf, friction, slow_rate=slow_rate, slow_share=0.5)
     prev = data[0]
     for omega, frame, f, eta in data:
         fit.step(omega, frame, prev[2], prev[3])       # forces of the sample that ends at omega
@@ -59,6 +73,49 @@ def test_rotation_fit_finds_friction_only_where_there_is_some():
     assert fit.friction[0] == pytest.approx(0.2, rel=0.15)
     plain = fit_rotation(rotating_load(120, viscous=0.2, coulomb=0.03), friction="none")
     assert abs(plain.inertia / J - 1) > 5 * abs(fit.inertia / J - 1)
+
+
+def test_rows_of_a_creeping_load_count_less_where_no_smooth_friction_law_holds():
+    """Stribeck friction with a hard sign: each time the rate passes through zero the load
+    sticks for a while (15 % of the run below 0.1 rad/s), which no viscous and smooth-Coulomb
+    model explains. Weighting rows by the share of their window spent that slow keeps J and
+    z_C, and their std, those of a load that never creeps; unweighted, the same rows leave the
+    std several times larger and z_C a millimetre off."""
+    data = rotating_load(120, friction=stribeck_friction(0.1, 0.04, 0.08, 0.05))
+    assert 0.1 < sum(abs(omega) < 0.1 for omega, *_ in data) / len(data) < 0.2
+    weighted, plain = fit_rotation(data, slow_rate=0.1), fit_rotation(data)
+    assert weighted.inertia == pytest.approx(J, rel=0.005) and weighted.inertia_std < 0.003 * J
+    assert math.dist(weighted.com_offset((1.0, 0.0)), C) < 2e-4 and weighted.com_std < 5e-4
+    assert plain.inertia_std > 3 * weighted.inertia_std
+    assert math.dist(plain.com_offset((1.0, 0.0)), C) > 5 * math.dist(weighted.com_offset((1.0, 0.0)), C)
+
+
+def test_slow_weight_falls_from_one_to_zero_with_the_slow_share():
+    assert slow_weight(0.0, 0.5) == 1.0
+    assert slow_weight(0.25, 0.5) == pytest.approx(0.5)
+    assert slow_weight(0.5, 0.5) == 0.0 and slow_weight(1.0, 0.5) == 0.0
+    assert slow_weight(0.9, math.inf) == 1.0
+
+
+def test_a_rows_weight_scales_its_information_and_a_zero_weight_row_counts_for_nothing():
+    rng = np.random.default_rng(5)
+    x = rng.normal(size=(300, 2))
+    y = x @ np.array([1.5, -0.4]) + rng.normal(scale=0.1, size=300)
+    weights = rng.uniform(0.0, 1.0, size=300)
+    weights[::7] = 0.0
+    weighted, scaled = (NestedLeastSquares(2, (1, 2), 50.0, rows_per_window=1) for _ in range(2))
+    for lo in range(0, 300, 30):
+        part = slice(lo, lo + 30)
+        weighted.add(x[part], y[part], weights[part])
+        root = np.sqrt(weights[part])[:, None]
+        scaled.add(x[part] * root, y[part] * root[:, 0])
+    assert np.allclose(weighted.a, scaled.a) and np.allclose(weighted.b, scaled.b)
+    assert np.isclose(weighted.yy, scaled.yy)
+    decay = math.exp(-1.0 / 50.0) ** np.arange(299, -1, -1)      # forgetting, newest row last
+    assert weighted.count == pytest.approx(float(np.sum(weights * decay)), rel=1e-9)
+    empty = NestedLeastSquares(2, (1, 2), math.inf, rows_per_window=1)
+    empty.add(x[:10], y[:10], [0.0] * 10)
+    assert empty.count == 0.0 and empty.yy == 0.0
 
 
 def test_the_teams_mean_normal_equations_cancel_errors_that_sum_to_zero():

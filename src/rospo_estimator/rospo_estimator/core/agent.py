@@ -109,10 +109,12 @@ class AgentEstimator:
         stride = p.samples(p.fit_row_period)
         solve_every = max(1, int(round(p.fit_solve_period / p.fit_row_period)))
         self._fit_args = (p.sample_time, p.samples(p.rotation_window), stride, p.rotation_memory,
-                          p.rotation_friction, solve_every, p.friction_f_critical, p.pool_rotation)
+                          p.rotation_friction, solve_every, p.friction_f_critical, p.pool_rotation,
+                          p.friction_slow_rate, p.friction_slow_share)
         self.rotation: RotationFit | None = None
         self._mass_args = (p.sample_time, p.samples(p.mass_window), stride, p.mass_memory, p.mass_friction,
-                           solve_every, p.friction_f_critical, p.mass_row_com_std, p.samples(p.mass_smoothing))
+                           solve_every, p.friction_f_critical, p.mass_row_com_std, p.samples(p.mass_smoothing),
+                           p.friction_slow_speed, p.friction_slow_share)
         self.mass = MassFit(*self._mass_args)
         self.team_size = p.num_agents         # the robots the totals count: n, more once one joins
         self._count_since: tuple[int, int] | None = None    # (count, since stamp) above team_size

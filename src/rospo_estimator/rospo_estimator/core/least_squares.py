@@ -53,6 +53,7 @@ class NestedLeastSquares:
         self.batch = max(1, batch)
         self._pending_phi: list = []
         self._pending_y: list = []
+        self._pending_w: list = []
         self.a = [[0.0] * dimension for _ in range(dimension)]   # information matrix (upper triangle)
         self.b = [0.0] * dimension
         self.yy = 0.0
@@ -65,7 +66,7 @@ class NestedLeastSquares:
         self.db = [0.0] * dimension
         self.dyy = 0.0
         self.dcount = 0.0
-        self._previous: list = [None] * interleave   # (row, y) last added per equation
+        self._previous: list = [None] * interleave   # (row, y, weight) last added per equation
         self._slot = 0
 
     def gap(self) -> None:
@@ -73,17 +74,20 @@ class NestedLeastSquares:
         self._previous = [None] * self.interleave
         self._slot = 0
 
-    def queue(self, rows, ys, solve: bool = True) -> bool:
+    def queue(self, rows, ys, solve: bool = True, weight: float = 1.0) -> bool:
         """Hold rows until `batch` of them are in, then add them in one update and solve (unless
         not `solve`: the caller solves sums of its own). True once a batch is added: `fit` is
-        then the new Fit (None if nothing is identified yet)."""
+        then the new Fit (None if nothing is identified yet). `weight`: of each of these rows,
+        in the sums and in the row count alike."""
         self._pending_phi.extend(rows)
         self._pending_y.extend(ys)
+        self._pending_w.extend([weight] * len(ys))
         if len(self._pending_y) < self.batch:
             return False
-        self.add(self._pending_phi, self._pending_y)
+        self.add(self._pending_phi, self._pending_y, self._pending_w)
         self._pending_phi.clear()
         self._pending_y.clear()
+        self._pending_w.clear()
         if solve:
             self.fit = self.solve()
         return True
@@ -119,8 +123,9 @@ class NestedLeastSquares:
             forward.append(s / ci[i])
         return forward
 
-    def add(self, phi, y) -> None:
-        """Rows phi (k rows of p) and observations y (k), oldest first."""
+    def add(self, phi, y, weights=None) -> None:
+        """Rows phi (k rows of p) and observations y (k), oldest first, each of its weight
+        (1 without weights). A row of weight 0 counts for nothing, not even as a row."""
         k = len(y)
         if k == 0:
             return
@@ -141,7 +146,8 @@ class NestedLeastSquares:
         previous = self._previous
         slot = self._slot
         for r in range(k):
-            w = lam ** (k - 1 - r) if lam < 1.0 else 1.0
+            weight = 1.0 if weights is None else float(weights[r])
+            w = (lam ** (k - 1 - r) if lam < 1.0 else 1.0) * weight
             row = [float(v) for v in phi[r]]
             yr = float(y[r])
             _accumulate(a, b, row, yr, w)
@@ -150,9 +156,11 @@ class NestedLeastSquares:
             if g == 0:
                 continue
             last = previous[slot]
-            previous[slot] = (row, yr)
+            previous[slot] = (row, yr, weight)
             slot = slot + 1 if slot + 1 < g else 0
             if last is not None:
+                if last[2] < weight:
+                    w *= last[2] / weight
                 dy = yr - last[1]
                 _accumulate(self.da, self.db, [row[i] - last[0][i] for i in range(p)], dy, w)
                 dyy += w * dy * dy

@@ -14,7 +14,7 @@ shrinks by that many times, and nothing lags, since the force is averaged alike.
 """
 import math
 
-from rospo_estimator.core.friction import SPEED_EPS, smooth_sign
+from rospo_estimator.core.friction import SPEED_EPS, slow_weight, smooth_sign
 from rospo_estimator.core.least_squares import Fit, NestedLeastSquares
 from rospo_estimator.core.moving_average import MovingAverage
 from rospo_estimator.core.windowed import WindowedIntegrals
@@ -26,10 +26,16 @@ MODELS = {"none": (1,), "viscous": (2,), "viscous_coulomb": (3,), "auto": (1, 2,
 class MassFit:
     def __init__(self, sample_time: float, window_samples: int, stride: int, memory: float,
                  friction: str = "auto", solve_every: int = 5, f_critical: float = 10.0,
-                 com_std_floor: float = 0.006, smoothing: int = 1):
-        """smoothing: samples of the moving average taken of v_C and of every integrand."""
+                 com_std_floor: float = 0.006, smoothing: int = 1, slow_speed: float = 0.0,
+                 slow_share: float = math.inf):
+        """smoothing: samples of the moving average taken of v_C and of every integrand.
+        slow_speed, slow_share: a row is weighted by slow_weight() of the share of its window
+        spent below slow_speed (m/s)."""
         self.ts = sample_time
-        self.smoothing = MovingAverage(8, smoothing)      # of (vx, vy) and the six increments
+        self.slow_speed = slow_speed
+        self.slow_share = slow_share
+        self._window_time = window_samples * sample_time
+        self.smoothing = MovingAverage(9, smoothing)      # of (vx, vy), the six increments and the slow time
         self.com_std_floor = com_std_floor
         # Two rows (x and y) per window. The rows that share a window's data are those of one
         # axis: x's noise is not y's, so a window holds two independent equations.
@@ -38,8 +44,8 @@ class MassFit:
                                      rows_per_window=window_samples / stride, f_critical=f_critical,
                                      batch=2 * solve_every, interleave=2,
                                      end_rows=max(1, smoothing) / max(1, stride))
-        self.window = WindowedIntegrals(6, window_samples, stride)
-        self._last: tuple[float, float, float, float] | None = None
+        self.window = WindowedIntegrals(7, window_samples, stride)
+        self._last: tuple[float, float, float, float, float] | None = None
 
     def gap(self) -> None:
         self.window.reset()
@@ -60,7 +66,7 @@ class MassFit:
         vx, vy = velocity
         speed = math.hypot(vx, vy)
         k = smooth_sign(speed, SPEED_EPS) / speed if speed > 0.0 else 0.0
-        now = (vx, vy, k * vx, k * vy)
+        now = (vx, vy, k * vx, k * vy, 1.0 if speed < self.slow_speed else 0.0)
         last = self._last
         self._last = now
         if last is None:
@@ -68,17 +74,19 @@ class MassFit:
         h = self.ts * samples
         half = 0.5 * h
         smooth = self.smoothing.push((vx, vy, h * force[0], h * force[1], half * (last[0] + vx),
-                                      half * (last[1] + vy), half * (last[2] + now[2]), half * (last[3] + now[3])))
+                                      half * (last[1] + vy), half * (last[2] + now[2]), half * (last[3] + now[3]),
+                                      half * (last[4] + now[4])))
         if smooth is None:
             return
         row = self.window.push((smooth[0], smooth[1], com_std), smooth[2:])
         if row is None:
             return
-        (dvx, dvy, d_std), (fx, fy, wx, wy, sx, sy) = row
+        (dvx, dvy, d_std), (fx, fy, wx, wy, sx, sy, slow_time) = row
         std = max(com_std, com_std - d_std)
         floor = self.com_std_floor     # w, the square root of the weight; 0 for an unknown std
         w = 1.0 if std <= floor else (floor / std if std < math.inf else 0.0)
-        self.ls.queue(((w * dvx, w * wx, w * sx), (w * dvy, w * wy, w * sy)), (w * fx, w * fy))
+        self.ls.queue(((w * dvx, w * wx, w * sx), (w * dvy, w * wy, w * sy)), (w * fx, w * fy), True,
+                      slow_weight(slow_time / self._window_time, self.slow_share))
 
     @property
     def fit(self) -> Fit | None:

@@ -71,6 +71,12 @@ class EstimatorParams:
     fit_solve_period: float = 0.1
     # F statistic a friction term must beat to enter a fit.
     friction_f_critical: float = 10.0
+    # Below these a load creeps or sticks, where no smooth friction law holds: a fit's row is
+    # weighted by 1 - (share of its window spent slower) / friction_slow_share, at least 0
+    # (friction.slow_weight; 0 rad/s or m/s: every row alike).
+    friction_slow_rate: float = 0.1
+    friction_slow_speed: float = 0.04
+    friction_slow_share: float = 0.5
     # Samples between the consensus force/torque and the rate they are paired with.
     fit_input_delay: int = 2
     # A robot's z_i counts as settled once it stayed within centroid_settle_tol (m) of one value
@@ -117,7 +123,7 @@ class EstimatorParams:
                 raise ValueError(f"{name} must be one of {FRICTION_MODELS}, got {getattr(self, name)!r}")
         for name in ("com_hold_time", "rotation_window", "mass_window", "rotation_memory", "mass_memory",
                      "mass_row_com_std", "mass_smoothing", "fit_row_period", "fit_solve_period",
-                     "publish_steady_relative", "publish_steady_com", "publish_std_share"):
+                     "publish_steady_relative", "publish_steady_com", "publish_std_share", "friction_slow_share"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be positive, got {getattr(self, name)}")
         if self.consensus_order < 0:
@@ -127,7 +133,7 @@ class EstimatorParams:
                              f"{self.consensus_stages} stages (or 0: by the rate), got {self.wrench_consensus_order}")
         if not 0.0 < self.consensus_gain <= 1.0:
             raise ValueError(f"consensus_gain must be in (0, 1], got {self.consensus_gain}")
-        for name in ("converged_hold", "publish_hold"):
+        for name in ("converged_hold", "publish_hold", "friction_slow_rate", "friction_slow_speed"):
             if not getattr(self, name) >= 0:
                 raise ValueError(f"{name} must be at least 0, got {getattr(self, name)}")
         if self.fit_input_delay < 0:

@@ -10,7 +10,7 @@ observer, whose constant gains made J wander with noise and diverge on loads it 
 """
 import math
 
-from rospo_estimator.core.friction import RATE_EPS, smooth_sign
+from rospo_estimator.core.friction import RATE_EPS, slow_weight, smooth_sign
 from rospo_estimator.core.least_squares import Fit, NestedLeastSquares, symmetric_from_flat
 from rospo_estimator.core.windowed import WindowedIntegrals
 
@@ -21,10 +21,15 @@ MODELS = {"none": (3,), "viscous": (4,), "viscous_coulomb": (5,), "auto": (3, 4,
 class RotationFit:
     def __init__(self, sample_time: float, window_samples: int, stride: int, memory: float,
                  friction: str = "auto", solve_every: int = 5, f_critical: float = 10.0,
-                 pooled: bool = False):
+                 pooled: bool = False, slow_rate: float = 0.0, slow_share: float = math.inf):
         """pooled: the rows are only added up, and solve_team() solves the team's mean of
-        them (AgentEstimator, pool_rotation); else every batch of rows is solved alone."""
+        them (AgentEstimator, pool_rotation); else every batch of rows is solved alone.
+        slow_rate, slow_share: a row is weighted by slow_weight() of the share of its window
+        spent below slow_rate (rad/s)."""
         self.ts = sample_time
+        self.slow_rate = slow_rate
+        self.slow_share = slow_share
+        self._window_time = window_samples * sample_time
         self.pooled = pooled
         # All of the residual counts a window's rows times (no interleave): J's and z_C's
         # errors over the family are mostly the model's (friction, the consensus), not the
@@ -34,8 +39,8 @@ class RotationFit:
                                      memory_rows=memory / (sample_time * stride),
                                      rows_per_window=window_samples / stride, f_critical=f_critical,
                                      batch=solve_every)
-        self.window = WindowedIntegrals(5, window_samples, stride)
-        self._last: tuple[float, tuple[float, float], float] | None = None   # (omega, u, s(omega)) at the previous sample
+        self.window = WindowedIntegrals(6, window_samples, stride)
+        self._last: tuple[float, tuple[float, float], float, float] | None = None   # (omega, u, s(omega), slow) at the previous sample
         self._com_std = math.nan
 
     def gap(self) -> None:
@@ -48,20 +53,23 @@ class RotationFit:
         times, over which the net force and the torque term eta~ were held. True when a batch
         of rows was added (and, unless pooled, solved)."""
         s = smooth_sign(omega, RATE_EPS)
+        slow = 1.0 if abs(omega) < self.slow_rate else 0.0
         last = self._last
-        self._last = (omega, frame, s)
+        self._last = (omega, frame, s, slow)
         if last is None:
             return False
         h = self.ts * samples
-        om0, (u0x, u0y), s0 = last
+        om0, (u0x, u0y), s0, slow0 = last
         ux, uy = 0.5 * (u0x + frame[0]), 0.5 * (u0y + frame[1])
         gx, gy = force[1], -force[0]
         row = self.window.push((omega,), (h * (ux * gx + uy * gy), h * (ux * gy - uy * gx),
-                                          0.5 * h * (om0 + omega), 0.5 * h * (s0 + s), h * torque))
+                                          0.5 * h * (om0 + omega), 0.5 * h * (s0 + s), h * torque,
+                                          0.5 * h * (slow0 + slow)))
         if row is None:
             return False
-        (d_omega,), (g1, g2, w, sg, eta) = row
-        if not self.ls.queue(((d_omega, -g1, -g2, w, sg),), (eta,), not self.pooled):
+        (d_omega,), (g1, g2, w, sg, eta, slow_time) = row
+        weight = slow_weight(slow_time / self._window_time, self.slow_share)
+        if not self.ls.queue(((d_omega, -g1, -g2, w, sg),), (eta,), not self.pooled, weight):
             return False
         if not self.pooled:
             self._took(self.ls.fit)
