@@ -230,8 +230,10 @@ def test_a_robot_outside_the_graph_file_joins_a_live_run(tmp_path):
     # When agent 3 first hears agent 4 is up to DDS discovery of the subscription it makes on
     # the announcement (tens of ms here, over a second on a loaded machine): the test judges
     # what follows from that moment, the flood over the path 3-2-1, in samples.
+    # Not before agent 4's process was started; its first recorded estimate can come later than
+    # its first message (the recorder matches its writer up to a second late, as below).
     heard = min(e.stamp_ns for e in run.estimates[3] if e.team_size == 4)
-    assert heard >= first
+    assert heard >= run.t0 + 4_000_000_000
     for a in (1, 2, 3):
         rows = run.estimates[a]
         assert [e.sample for e in rows] == sorted(e.sample for e in rows), a          # never restarted
