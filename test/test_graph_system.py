@@ -195,10 +195,19 @@ def test_a_restarted_agent_rejoins_a_live_run_and_nobody_else_restarts(tmp_path)
     samples can keep it from settling within this run: test_network_accuracy checks it under
     live timing in one process.)"""
     run = FaultRun(tmp_path, 30.0, "--restart", "2@5")
-    samples = [e.sample for e in run.estimates[2]]
-    restarts = [k for k in range(1, len(samples)) if samples[k] < samples[k - 1]]
-    assert len(restarts) == 1, "agent 2 is one new process after the restart"
-    assert (run.estimates[2][restarts[0]].stamp_ns - run.t0) * 1e-9 > 5.0   # the new process, after the kill
+    log = (tmp_path / "run" / "logs" / "agent_2.log").read_text()
+    assert log.count("agent 2: neighbours [1, 3] of 4, mode live") == 2, log[-3000:]     # two processes, in turn
+    # A process's count starts at its first input: seconds of stamps not counted are the time
+    # before it started. The recorder can match the new writer seconds late on a loaded machine
+    # (then the count need not fall between two recorded estimates), so the new process is the
+    # one whose count leaves out more than the kill's 5 s.
+    rows = run.estimates[2]
+    uncounted = [(e.stamp_ns - run.t0) * 1e-9 - e.sample * 0.01 for e in rows]
+    restarts = [k for k in range(1, len(rows)) if uncounted[k] - uncounted[k - 1] > 4.0]
+    assert len(restarts) == 1 and all(u < 2.0 for u in uncounted[:restarts[0]]) \
+        and all(u > 5.0 for u in uncounted[restarts[0]:]), \
+        ("agent 2 is one new process after the restart", [(round(u, 2), e.sample) for u, e in zip(uncounted, rows)
+                                                          if abs(u - uncounted[0]) > 0.5][:20], log[-2000:])
     late = run.after(2, 20.0)
     assert len(late) > 300 and run.omega_rms(late) < 0.02
     for a in (1, 3, 4):
