@@ -200,12 +200,12 @@ def test_a_restarted_agent_rejoins_a_live_run_and_nobody_else_restarts(tmp_path)
     # A process's count starts at its first input: seconds of stamps not counted are the time
     # before it started. The recorder can match the new writer seconds late on a loaded machine
     # (then the count need not fall between two recorded estimates), so the new process is the
-    # one whose count leaves out more than the kill's 5 s.
+    # one whose count leaves out about the kill's 5 s (less how far the player's pacing lags).
     rows = run.estimates[2]
     uncounted = [(e.stamp_ns - run.t0) * 1e-9 - e.sample * 0.01 for e in rows]
-    restarts = [k for k in range(1, len(rows)) if uncounted[k] - uncounted[k - 1] > 4.0]
+    restarts = [k for k in range(1, len(rows)) if uncounted[k] - uncounted[k - 1] > 3.0]
     assert len(restarts) == 1 and all(u < 2.0 for u in uncounted[:restarts[0]]) \
-        and all(u > 5.0 for u in uncounted[restarts[0]:]), \
+        and all(u > 4.5 for u in uncounted[restarts[0]:]), \
         ("agent 2 is one new process after the restart", [(round(u, 2), e.sample) for u, e in zip(uncounted, rows)
                                                           if abs(u - uncounted[0]) > 0.5][:20], log[-2000:])
     late = run.after(2, 20.0)
