@@ -1,4 +1,5 @@
 """End to end: the network of four robots on the simulated ROSPO platform, against the truth."""
+import itertools
 import math
 
 import numpy as np
@@ -10,7 +11,9 @@ from rospo_estimator.core.network import LiveNetwork, NetworkRunner
 from rospo_estimator.core.params import EstimatorParams
 from rospo_estimator.evaluation import agent_metrics, estimate_arrays, spread
 from rospo_estimator.sim.inputs import agent_samples
+from rospo_estimator.sim.platform import PlatformSimulator
 from rospo_estimator.sim.reference import truth_reference
+from rospo_estimator.sim.scenario import ROSPO_IDEAL, ROSPO_TURRETS
 
 
 def run(name):
@@ -615,3 +618,34 @@ def test_a_robot_outside_the_graph_file_joins_mid_run_and_the_totals_count_it(li
     assert set(agent[last]) == {1, 2, 3, 4}
     assert np.all(err[last, :2] < 0.01), err[last]
     assert np.all(err[last, 2] < max(0.005, sc.com_offset / 3)), err[last]
+
+
+# 42 cm from the CoM at 42 degrees: 1.5 cm from ROSPO's first turret (42 cm at 40 degrees).
+CLOSE_TO_FIRST = (0.42 * math.cos(math.radians(42.0)), 0.42 * math.sin(math.radians(42.0)))
+
+
+@pytest.mark.parametrize("graph_kind", ["complete", "bridge"])
+def test_two_robots_pushing_close_together_hold_the_team_back_only_where_their_edge_is_a_bridge(graph_kind):
+    """ROSPO with a fifth robot 1.5 cm from the first: their ends move apart at 1.2-2 cm/s on
+    this load, under direction_threshold, so edge 1-5 never gets a length. On a complete graph
+    the others go round it (a common neighbour measured from both ends): the team identifies
+    the load as without the fifth robot. Where 1-5 is the fifth robot's only edge, nothing
+    tells its position, and the team publishes nothing rather than a centroid of part of it."""
+    edges = (tuple(itertools.combinations(range(1, 6), 2)) if graph_kind == "complete"
+             else ((2, 3), (3, 4), (4, 1), (1, 5)))
+    sc = ROSPO_IDEAL.with_(name=f"close_pair_{graph_kind}", turret_positions=ROSPO_TURRETS + (CLOSE_TO_FIRST,),
+                           edges=edges, duration=40.0)
+    traj = PlatformSimulator(sc).run()
+    graph = Graph.build(range(1, 6), sc.edges)
+    net = NetworkRunner(graph, EstimatorParams(num_agents=5, sample_time=1 / sc.rate_hz))
+    results = net.run(agent_samples(traj))
+    assert not net.agents[1].edges[5].settled and not net.agents[5].edges[1].settled   # the case this is about
+    ref = truth_reference(traj)
+    for a in graph.agents:
+        m = agent_metrics(estimate_arrays([r[a] for r in results]), ref, a)
+        if graph_kind == "complete":
+            assert m["mass"]["final_error"] < 0.01 and m["inertia"]["final_error"] < 0.01, (a, m["mass"], m["inertia"])
+            assert m["z_c"]["final_error"] < 0.05 * sc.com_offset, (a, m["z_c"], sc.com_offset)   # 9 cm off
+        else:
+            last = results[-1][a]
+            assert math.isnan(last.mass) and math.isnan(last.inertia) and math.isnan(last.z_c[0]), (a, last)

@@ -168,6 +168,7 @@ class AgentEstimator:
         self._factors: dict[int, float] = {}         # per neighbour: its lag factor, this sample
         self._arrived_lag: dict[int, int] = {}       # per neighbour: the oldest message accepted this step
         self._kinematics_since: int | None = None
+        self._others_settled: tuple[int, tuple[int, ...]] | None = None   # (since, edges still without a length)
         self._own_age = 0                   # samples since our own z_i settled
         self.team_age = 0                   # samples since every robot's did (see _kinematics_settled)
         self.departed: dict[int, tuple[float, float]] = {}   # gone robots' z, world frame, this sample
@@ -781,11 +782,12 @@ class AgentEstimator:
         the graph's diameter, far below the fit_delay samples it has to reach."""
         p = self.params
         if self._kinematics_since is None:
-            if not (self.edges and all(e.settled and e.signed for e in self.edges.values())):
+            if not self._edges_settled(stamp, live):
                 return False
             self._kinematics_since = stamp
             # The longest edge turns its ends fastest apart: its direction is the least noisy.
-            self._frame_edge = max(self.edges, key=lambda j: abs(self.edges[j].length))
+            self._frame_edge = max((j for j, e in self.edges.items() if e.settled and e.signed),
+                                   key=lambda j: abs(self.edges[j].length))
         frame = self._body_frame(stamp, omega)
         if self._centroid_since is None:
             # Low-passed over 0.5 s: live, late messages make z_i jitter by millimetres per step.
@@ -834,6 +836,35 @@ class AgentEstimator:
                 if theirs < age:
                     age = theirs
             self.team_age = age
+        return True
+
+    def _edges_settled(self, stamp: int, live) -> bool:
+        """Whether our edges have their lengths: all of them, or all but some that stayed
+        without one for length_settle_time after the rest had theirs, each with a way round it
+        (a common neighbour to which both ends have a length). Two robots pushing close together
+        on a load that turns slowly move apart slower than direction_threshold, so their edge is
+        never measured; on a complete graph of 12 it held every fit of the team back for the
+        whole run (contact points 1.7 cm apart, 50 Hz). The way round keeps stage 5's graph of
+        measured edges connected, so the centroid is the whole team's."""
+        edges = self.edges
+        waiting = tuple(j for j, e in edges.items() if not (e.settled and e.signed))
+        if not waiting:
+            return bool(edges)
+        if len(waiting) == len(edges):
+            self._others_settled = None
+            return False
+        since = self._others_settled
+        if since is None or since[1] != waiting:
+            self._others_settled = (stamp, waiting)
+            return False
+        if stamp - since[0] < self.params.length_settle_time * 1e9:
+            return False
+        heard = dict(live)
+        for j in waiting:
+            theirs = heard.get(j)
+            if theirs is None or not any(l != j and l in edges and edges[l].settled and edges[l].signed
+                                         and theirs.edge(l) is not None for l in theirs.edge_ids):
+                return False
         return True
 
     def _samples_since(self, message: ExchangeMessage, stamp: int) -> int:
