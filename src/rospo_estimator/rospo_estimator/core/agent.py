@@ -786,7 +786,7 @@ class AgentEstimator:
                 return False
             self._kinematics_since = stamp
             # The longest edge turns its ends fastest apart: its direction is the least noisy.
-            self._frame_edge = max((j for j, e in self.edges.items() if e.settled and e.signed),
+            self._frame_edge = max((j for j, e in self.edges.items() if e.measured),
                                    key=lambda j: abs(self.edges[j].length))
         frame = self._body_frame(stamp, omega)
         if self._centroid_since is None:
@@ -847,7 +847,7 @@ class AgentEstimator:
         whole run (contact points 1.7 cm apart, 50 Hz). The way round keeps stage 5's graph of
         measured edges connected, so the centroid is the whole team's."""
         edges = self.edges
-        waiting = tuple(j for j, e in edges.items() if not (e.settled and e.signed))
+        waiting = tuple(j for j, e in edges.items() if not e.measured)
         if not waiting:
             return bool(edges)
         if len(waiting) == len(edges):
@@ -862,8 +862,8 @@ class AgentEstimator:
         heard = dict(live)
         for j in waiting:
             theirs = heard.get(j)
-            if theirs is None or not any(l != j and l in edges and edges[l].settled and edges[l].signed
-                                         and theirs.edge(l) is not None for l in theirs.edge_ids):
+            if theirs is None or not any(l != j and l in edges and edges[l].measured and theirs.edge(l) is not None
+                                         for l in theirs.edge_ids):
                 return False
         return True
 
@@ -926,7 +926,7 @@ class AgentEstimator:
         gone robot's z) away with the rate's errors, 27 mm on a gone robot's z. The longest
         edge still heard from takes over, through the constant angle between its direction
         and the frame now (`turned`), so that the frame itself does not move."""
-        live = [j for j, e in self.edges.items() if e.settled and e.signed and e.direction is not None
+        live = [j for j, e in self.edges.items() if e.measured and e.direction is not None
                 and stamp - self._edge_stamp.get(j, 0) <= self.timeout_ns]
         if not live:
             return self._frame_edge if self._frame_edge is not None else next(iter(self.edges))

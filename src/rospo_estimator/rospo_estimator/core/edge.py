@@ -62,6 +62,11 @@ class EdgeEstimator:
         return self.signed and not math.isnan(self.length)
 
     @property
+    def measured(self) -> bool:
+        """The length has settled and the direction has its sign: stage 5 may take the edge."""
+        return self.settled and self.signed
+
+    @property
     def direction_noise(self) -> float:
         """The standard deviation of one sample's measured direction about the one predicted
         by the rate, rad (inf before any): its noise, without the motion that z_ij dot's own
