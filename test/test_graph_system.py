@@ -216,15 +216,18 @@ def test_a_restarted_agent_rejoins_a_live_run_and_nobody_else_restarts(tmp_path)
         rows = run.after(a, 3.0)
         assert [e.sample for e in rows] == sorted(e.sample for e in rows), a          # never restarted
         assert run.omega_published_rms(rows) < 0.02 and math.isfinite(rows[-1].omega), a
-        # No rate only while no neighbour is heard from, or within a second of a starved process
-        # (own inputs missed: a neighbour's newer data finds no own sample of its stamp to pair
-        # with, and the edges age past the timeout; or the neighbour's messages lost or late: its
-        # newest pair is too old to take, before the neighbour counts as silent).
-        counts = ("missed_samples", "late_messages", "lost_messages")
-        starved_at = [e.stamp_ns for prev, e in zip(rows, rows[1:])
-                      if any(getattr(e, c) > getattr(prev, c) for c in counts)]
+        # No rate only while no neighbour is heard from, or within a second of a starved process:
+        # after its own inputs were missed (a neighbour's newer data finds no own sample of its
+        # stamp to pair with, and the edges age past the timeout), or before the neighbour's
+        # messages came late or with a gap (its newest pair was too old to take, before the
+        # neighbour counts as silent; they are counted when they arrive).
+        def rose_at(count):
+            return [e.stamp_ns for prev, e in zip(rows, rows[1:]) if getattr(e, count) > getattr(prev, count)]
+        missed_at = rose_at("missed_samples")
+        late_at = rose_at("late_messages") + rose_at("lost_messages")
         def starved(e):
-            return any(abs(e.stamp_ns - t) <= 1_000_000_000 for t in starved_at)
+            return (any(0 <= e.stamp_ns - t <= 1_000_000_000 for t in missed_at)
+                    or any(0 <= t - e.stamp_ns <= 1_000_000_000 for t in late_at))
         assert all(e.stale_neighbors == degree or starved(e) for e in rows if math.isnan(e.omega)), a
     assert run.omega_rms(run.after(1, 15.0)) < 0.02
 
