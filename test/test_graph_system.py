@@ -228,7 +228,11 @@ def test_a_restarted_agent_rejoins_a_live_run_and_nobody_else_restarts(tmp_path)
         def starved(e):
             return (any(0 <= e.stamp_ns - t <= 1_000_000_000 for t in missed_at)
                     or any(0 <= t - e.stamp_ns <= 1_000_000_000 for t in late_at))
-        assert all(e.stale_neighbors == degree or starved(e) for e in rows if math.isnan(e.omega)), a
+        unexplained = [(round((e.stamp_ns - run.t0) * 1e-9, 2), e.sample, e.stale_neighbors, e.missed_samples,
+                        e.late_messages, e.lost_messages)
+                       for e in rows if math.isnan(e.omega) and not (e.stale_neighbors == degree or starved(e))]
+        # (t s, sample, stale, missed, late, lost) of each: what the next failure shows
+        assert not unexplained, (a, len(unexplained), unexplained[:12])
     assert run.omega_rms(run.after(1, 15.0)) < 0.02
 
 
