@@ -170,6 +170,84 @@ def test_rotation_uncertainty_covers_the_error_under_noise():
     assert inside >= 6
 
 
+
+def pushed_by_three(seconds):
+    """(omega, load frame, each robot's world force, each robot's z_i) per sample: three robots
+    at body-fixed points about their centroid push a load whose net torque is theirs, with
+    forces held over each sample, integrated finely."""
+    body = ((0.4, 0.1), (-0.3, 0.25), (-0.1, -0.35))
+    omega, yaw = 0.5, 0.3
+    out = []
+    for k in range(int(seconds / TS)):
+        t = k * TS
+        forces = [(2.0 * math.sin(0.7 * t + i) + 0.5, 1.6 * math.cos((0.45 + 0.2 * i) * t + 1.0)) for i in range(3)]
+        out.append((omega, (math.cos(yaw), math.sin(yaw)), forces, yaw))
+        for _ in range(20):
+            c, s = math.cos(yaw), math.sin(yaw)
+            torque = 0.0
+            for (bx, by), (fx, fy) in zip(body, forces):
+                zx, zy = c * bx - s * by, s * bx + c * by
+                torque += zx * fy - zy * fx
+            fx, fy = sum(f[0] for f in forces), sum(f[1] for f in forces)
+            zc = (c * C[0] - s * C[1], s * C[0] + c * C[1])
+            torque += zc[0] * fy - zc[1] * fx - 0.3 * omega
+            omega += TS / 20 * torque / J
+            yaw += TS / 20 * omega
+    return body, out
+
+
+def test_the_std_counts_robots_whose_thrust_is_off():
+    """Each robot's thrust off by its own factor (1 + mu), mu of standard deviation 1 %: the
+    torque and force the team measures are off, no residual shows it (the data stay exact for
+    another load), and the fit is off by a first-order amount in the mu. Over many draws of the
+    mu the std from the thrust block (thrust_tolerance) matches the errors' spread, for J and
+    z_C (1.02 and 1.13 times it); without the block the residual's std is a fifth of it. Each robot's body frame is its own (turned
+    from the load's), as on the real graph, so the block is turned like the sums."""
+    tolerance = 0.01
+    body, data = pushed_by_three(60)
+    offsets = (0.7, -1.9, 2.4)
+    rng = random.Random(4)
+    errors, stds, bare = [], [], []
+    for draw in range(24):
+        mu = [rng.gauss(0.0, tolerance) for _ in body]
+        fits = [RotationFit(TS, 150, 2, math.inf, "viscous", pooled=True, thrust_tolerance=tolerance)
+                for _ in body]
+        prev = data[0]
+        for omega, frame, forces, yaw in data:
+            c, s = math.cos(yaw), math.sin(yaw)
+            measured = [((1 + m) * fx, (1 + m) * fy) for m, (fx, fy) in zip(mu, prev[2])]
+            own = []
+            for (bx, by), (fx, fy) in zip(body, measured):
+                zx, zy = c * bx - s * by, s * bx + c * by
+                own.append(zx * fy - zy * fx)
+            net = (sum(f[0] for f in measured), sum(f[1] for f in measured))
+            for fit, offset, f_i, t_i in zip(fits, offsets, measured, own):
+                turned = (math.cos(yaw + offset), math.sin(yaw + offset))
+                fit.step(omega, turned, net, sum(own), 1, f_i, t_i)
+            prev = (omega, frame, forces, yaw)
+        turns = [(math.cos(o), math.sin(o)) for o in offsets]
+        sums = [fit.team_sums(turn) for fit, turn in zip(fits, turns)]
+        mean = [sum(v) / 3 for v in zip(*sums)]
+        fit, turn = fits[0], turns[0]
+        k = len(mean) - 15
+        fit.solve_team(mean[:k] + [0.0] * 15, turn, 3.0)
+        bare.append((fit.inertia_std, fit.com_std))
+        fit.solve_team(mean, turn, 3.0)
+        frame = (math.cos(data[-1][3] + offsets[0]), math.sin(data[-1][3] + offsets[0]))
+        truth = _world_com((math.cos(data[-1][3]), math.sin(data[-1][3])))
+        errors.append((fit.inertia - J, *np.subtract(fit.com_offset(frame), truth)))
+        stds.append((fit.inertia_std, fit.com_std))
+    errors, stds = np.array(errors), np.array(stds)
+    spread_j = math.sqrt(np.mean(errors[:, 0] ** 2))
+    spread_c = math.sqrt(np.mean(errors[:, 1] ** 2 + errors[:, 2] ** 2))
+    assert spread_j > 1e-4 * J and spread_c > 1e-4               # the mismatch does move the fit
+    assert 0.6 < np.median(stds[:, 0]) / spread_j < 1.6
+    # com_std is the larger principal std: between the error's rms per axis and its radius
+    assert 0.5 < np.median(stds[:, 1]) / spread_c < 1.6
+    # without the block, the residual's std sees a fifth of it (0.22 and 0.17 of the spread)
+    assert np.median([b[0] for b in bare]) < 0.4 * spread_j and np.median([b[1] for b in bare]) < 0.4 * spread_c
+
+
 @pytest.mark.parametrize("smoothing", [1, 10])
 def test_mass_fit_with_friction_and_without(smoothing):
     """Also through the moving average of v_C and every integrand alike: it commutes with the

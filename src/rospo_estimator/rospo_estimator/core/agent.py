@@ -110,7 +110,8 @@ class AgentEstimator:
         solve_every = max(1, int(round(p.fit_solve_period / p.fit_row_period)))
         self._fit_args = (p.sample_time, p.samples(p.rotation_window), stride, p.rotation_memory,
                           p.rotation_friction, solve_every, p.friction_f_critical, p.pool_rotation,
-                          p.friction_slow_rate, p.friction_slow_share)
+                          p.friction_slow_rate, p.friction_slow_share, p.samples(p.rotation_smoothing),
+                          p.thrust_tolerance)
         self.rotation: RotationFit | None = None
         self._mass_args = (p.sample_time, p.samples(p.mass_window), stride, p.mass_memory, p.mass_friction,
                            solve_every, p.friction_f_critical, p.mass_row_com_std, p.samples(p.mass_smoothing),
@@ -121,7 +122,10 @@ class AgentEstimator:
         self._miscount_since: int | None = None              # stamp since the count differs from n
         self._miscounted_long = False                        # ... for _MISCOUNT_HOLD: the fits hold
         self._joins = 0                        # neighbours added since the last step
-        self._wrench_history: deque[tuple[tuple[float, float], float]] = deque(maxlen=max(2, p.fit_input_delay + 1))
+        # (net force, torque term) per sample, and this robot's own share of them
+        self._wrench_history: deque[tuple[tuple[float, float], float, tuple[float, float], float]] = \
+            deque(maxlen=max(2, p.fit_input_delay + 1))
+        self._own_wrench = ((0.0, 0.0), 0.0)      # what this robot fed the consensus this sample
         self._frame_edge: int | None = None   # the neighbour whose edge direction is the body frame
         self._frame = (1.0, 0.0)
         self._frame_set = False
@@ -639,6 +643,7 @@ class AgentEstimator:
                     self._kept_fed.add(j)
         team_state = rotate((sx, sy), -self.team_angle)
         leads = 1.0 if self._leader == self.agent_id else 0.0
+        self._own_wrench = ((fx, fy), torque_term)
         mean = self.consensus.step([fx, fy, torque_term, *self._raw, *team_state, members, leads, z_norm2,
                                     *self._pool_reference], flows, self._gap)
         self._consensus_mean = mean
@@ -1004,7 +1009,7 @@ class AgentEstimator:
         kinematics have settled again, and until then the torque term and the totals are
         wrong; the fits pause (their windows restart) and keep publishing their last solution."""
         p = self.params
-        self._wrench_history.append((total_force, total_torque))
+        self._wrench_history.append((total_force, total_torque, *self._own_wrench))
         paused = self.team_age < self._fit_delay
         if self.rotation is None and not paused:
             self.rotation = RotationFit(*self._fit_args)
@@ -1022,8 +1027,8 @@ class AgentEstimator:
             if paused or self._gap > _BRIDGE_SAMPLES:
                 rot.gap()
             else:
-                held_force, held_torque = self._wrench_history[0]
-                if rot.step(omega, frame, held_force, held_torque, self._gap) and rot.pooled:
+                held_force, held_torque, own_force, own_torque = self._wrench_history[0]
+                if rot.step(omega, frame, held_force, held_torque, self._gap, own_force, own_torque) and rot.pooled:
                     self._export_pool(rot, turn)
                     self._solve_pooled(rot, turn)
                 if rot.fit is not own.rotation_fit:
@@ -1063,7 +1068,7 @@ class AgentEstimator:
         mean = self._consensus_mean
         having = mean[-1] if len(mean) > _CHANNELS else 0.0
         if having > 0.5 / self.team_size:
-            rot.solve_team([v / having for v in mean[_CHANNELS:-1]], turn)
+            rot.solve_team([v / having for v in mean[_CHANNELS:-1]], turn, float(self.team_size))
 
     def _com_score(self, std: float, age: int) -> float:
         """A held z_C's std counted larger with age: doubled after com_hold_time."""

@@ -54,8 +54,10 @@ class NestedLeastSquares:
         self._pending_phi: list = []
         self._pending_y: list = []
         self._pending_w: list = []
+        self._pending_h: list = []
         self.a = [[0.0] * dimension for _ in range(dimension)]   # information matrix (upper triangle)
         self.b = [0.0] * dimension
+        self.bh = [0.0] * dimension        # sum of w phi h: the rows against their sensitivities h
         self.yy = 0.0
         self.count = 0.0
         self.fit: Fit | None = None        # the latest solve's, kept by queue()
@@ -74,20 +76,22 @@ class NestedLeastSquares:
         self._previous = [None] * self.interleave
         self._slot = 0
 
-    def queue(self, rows, ys, solve: bool = True, weight: float = 1.0) -> bool:
+    def queue(self, rows, ys, solve: bool = True, weight: float = 1.0, hs=None) -> bool:
         """Hold rows until `batch` of them are in, then add them in one update and solve (unless
         not `solve`: the caller solves sums of its own). True once a batch is added: `fit` is
         then the new Fit (None if nothing is identified yet). `weight`: of each of these rows,
-        in the sums and in the row count alike."""
+        in the sums and in the row count alike. `hs`: each row's sensitivity (bh), 0 if None."""
         self._pending_phi.extend(rows)
         self._pending_y.extend(ys)
         self._pending_w.extend([weight] * len(ys))
+        self._pending_h.extend(hs if hs is not None else [0.0] * len(ys))
         if len(self._pending_y) < self.batch:
             return False
-        self.add(self._pending_phi, self._pending_y, self._pending_w)
+        self.add(self._pending_phi, self._pending_y, self._pending_w, self._pending_h)
         self._pending_phi.clear()
         self._pending_y.clear()
         self._pending_w.clear()
+        self._pending_h.clear()
         if solve:
             self.fit = self.solve()
         return True
@@ -123,9 +127,10 @@ class NestedLeastSquares:
             forward.append(s / ci[i])
         return forward
 
-    def add(self, phi, y, weights=None) -> None:
+    def add(self, phi, y, weights=None, hs=None) -> None:
         """Rows phi (k rows of p) and observations y (k), oldest first, each of its weight
-        (1 without weights). A row of weight 0 counts for nothing, not even as a row."""
+        (1 without weights), and of its sensitivity h (bh; none without). A row of weight 0
+        counts for nothing, not even as a row."""
         k = len(y)
         if k == 0:
             return
@@ -136,6 +141,10 @@ class NestedLeastSquares:
         if lam < 1.0:
             decay = lam ** k
             _scale(a, b, decay)
+            if hs is not None:
+                bh = self.bh
+                for i in range(p):
+                    bh[i] *= decay
             self.yy *= decay
             self.count *= decay
             if g:
@@ -151,6 +160,12 @@ class NestedLeastSquares:
             row = [float(v) for v in phi[r]]
             yr = float(y[r])
             _accumulate(a, b, row, yr, w)
+            if hs is not None:
+                hr = float(hs[r])
+                if hr != 0.0:
+                    bh = self.bh
+                    for i in range(p):
+                        bh[i] += w * row[i] * hr
             yy += w * yr * yr
             count += w
             if g == 0:
@@ -235,7 +250,7 @@ class NestedLeastSquares:
                            r * 0.5 * _residual_sum(self.da, self.db, self.dyy, theta, q) / self.dcount)
         return r * end_variance + kappa * (row_variance - end_variance)
 
-    def solve(self, sums: list[float] | None = None) -> Fit | None:
+    def solve(self, sums: list[float] | None = None, sandwich: list[float] | None = None) -> Fit | None:
         """The smallest model the data do not reject in favour of a larger one; None before
         every column of the smallest model has been excited. Of this fit's own rows, or of
         `sums` as sums() gives them, the team's mean of every robot's.
@@ -245,7 +260,11 @@ class NestedLeastSquares:
         squares stay in the mean residual: taken as noise, it made the std 6 times the error
         with messages 100 ms late. So the noise variance is the mean of each robot's residual
         about its own fit instead, which holds the noise and only the part of the consensus
-        error that no model coefficient takes up (never less than the noise)."""
+        error that no model coefficient takes up (never less than the noise).
+
+        `sandwich`: a symmetric p x p matrix S (upper triangle by rows), the covariance of the
+        right-hand side A^T y from errors no residual shows; P S P is added, P the inverse
+        information of the chosen model."""
         p = self.p
         own_rss: list[float] | None = None
         if sums is None:
@@ -305,12 +324,20 @@ class NestedLeastSquares:
                     s -= ci[t] * inv_l[t][col]
                 inv_l[i][col] = s / ci[i]
         cov = [[0.0] * p for _ in range(p)]
+        inverse = [[0.0] * q for _ in range(q)]        # P, the inverse information
         for i in range(q):
             for j in range(i, q):
                 s = 0.0
                 for t in range(j, q):
                     s += inv_l[t][i] * inv_l[t][j]
+                inverse[i][j] = inverse[j][i] = s / (scale[i] * scale[j])
                 cov[i][j] = cov[j][i] = c * s / (scale[i] * scale[j])
+        if sandwich is not None:
+            full, _ = symmetric_from_flat(sandwich, p)
+            ps = [[sum(inverse[i][t] * full[t][j] for t in range(q)) for j in range(q)] for i in range(q)]
+            for i in range(q):
+                for j in range(q):
+                    cov[i][j] += sum(ps[i][t] * inverse[t][j] for t in range(q))
         # The model's uncertainty: where the largest model the data identify fits better than
         # chance (F above 1) but not yet well enough to be chosen, the chosen model's values may
         # be off by as much as the two differ, whatever its residuals say. The squared

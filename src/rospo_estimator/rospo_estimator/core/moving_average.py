@@ -1,11 +1,10 @@
-"""A moving average of several signals at once, against errors in variables in stage 11.
+"""A moving average of several signals at once, against errors in variables in stages 9 and 11.
 
-Stage 11 regresses v_C's change over a window on integrals of the net force. Noise on v_C at
-the window's two ends biases the fitted mass towards zero, and more data do not take it away.
-A moving average taken alike of v_C and of every integrand commutes with the linear law
-(m d/dt mean(v_C) = mean(f) - ...), so the fit stays exact on exact data while the ends' noise
-shrinks by the average's length. (Stage 9's rate comes out of filters already: the same average
-there took the median J error from 0.26 to 0.28 %, lab seeds 28000-28029, and is not used.)
+Stage 11 regresses v_C's change over a window on integrals of the net force, stage 9 the
+rate's. Noise at the window's two ends biases the fitted mass (or J) towards zero, and more
+data do not take it away. A moving average taken alike of v_C (the rate) and of every
+integrand commutes with the linear law (m d/dt mean(v_C) = mean(f) - ...), so the fit stays
+exact on exact data while the ends' noise shrinks by the average's length.
 """
 import math
 from collections import deque

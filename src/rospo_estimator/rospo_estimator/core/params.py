@@ -66,6 +66,14 @@ class EstimatorParams:
     # Stage 11 takes v_C, and every integrand with it, through one moving average this long,
     # s: v_C's noise at a window's ends would bias m low (mass_fit.py, moving_average.py).
     mass_smoothing: float = 0.1
+    # Stage 9 takes the rate, and every integrand with it, through one moving average this
+    # long, s (0: none): the rate's noise at a window's ends is white, and biased J low and
+    # its std high (rotation_fit.py). Only with thrust_tolerance does the std stay honest.
+    rotation_smoothing: float = 0.1
+    # Each robot's thrust coefficient may be off by this much (relative standard deviation,
+    # independent between robots): stage 9's covariance counts what that does to J and z_C
+    # (pool_rotation). No residual shows it, and with averaged rates it is most of the error.
+    thrust_tolerance: float = 0.01
     # One row every fit_row_period s, one solve every fit_solve_period s.
     fit_row_period: float = 0.02
     fit_solve_period: float = 0.1
@@ -126,6 +134,9 @@ class EstimatorParams:
                      "publish_steady_relative", "publish_steady_com", "publish_std_share", "friction_slow_share"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be positive, got {getattr(self, name)}")
+        for name in ("rotation_smoothing", "thrust_tolerance"):
+            if not getattr(self, name) >= 0:
+                raise ValueError(f"{name} must be at least 0, got {getattr(self, name)}")
         if self.consensus_order < 0:
             raise ValueError(f"consensus_order must be at least 0 (0: by the rate), got {self.consensus_order}")
         if self.wrench_consensus_order and self.wrench_consensus_order < self.consensus_stages:
