@@ -82,5 +82,40 @@ def test_an_edited_source_runs_as_python_and_says_so(tmp_path, monkeypatch, caps
     assert sys.meta_path[0].find_spec(f"{native.PACKAGE}.network") is None   # never compiled
 
 
+def test_the_core_holds_no_object_per_sample():
+    """Every object of the core's own types that a run holds at its middle, it holds at its end
+    (one more per robot at most: a fit made late). mypyc once leaked a reference per row on
+    `x, y = obj.prop if obj.fit is not None else (0.0, 0.0)`: every Fit stayed alive, 14 MB
+    in a 4 minute bag, and the Python core, which agrees bit for bit, never showed it."""
+    import collections
+    import gc
+    from rospo_estimator.core.graph import Graph
+    from rospo_estimator.core.network import LiveNetwork
+    from rospo_estimator.core.params import EstimatorParams
+    from rospo_estimator.sim.generator import scenario
+    from rospo_estimator.sim.inputs import agent_samples
+    from rospo_estimator.sim.platform import PlatformSimulator
+
+    def census():
+        gc.collect()
+        return collections.Counter(type(o).__qualname__ for o in gc.get_objects()
+                                   if str(type(o).__dict__.get("__module__", "")).startswith(native.PACKAGE))
+
+    sc = scenario(1003, noise="lab")
+    samples = agent_samples(PlatformSimulator(sc).run())
+    n = sc.num_turrets
+    graph = Graph.build(range(1, n + 1), sc.edges)
+    live = LiveNetwork(graph, EstimatorParams(num_agents=n, sample_time=1 / sc.rate_hz), seed=3,
+                       max_delay=5, loss=0.1, input_loss=0.1)
+    middle = None
+    for k, sample in enumerate(samples):
+        live.step(sample)
+        if k == len(samples) // 2:
+            middle = census()
+    end = census()
+    grown = {name: end[name] - middle[name] for name in end if end[name] > middle[name] + n}
+    assert middle["Fit"] > 0 and not grown, grown
+
+
 if __name__ == "__main__":
     print("compiled" if core.COMPILED else "python", fingerprint())

@@ -92,8 +92,11 @@ class RotationFit:
         weight = slow_weight(slow_time / self._window_time, self.slow_share)
         # The row's sensitivity to this robot's thrust being off by a factor (1 + mu): mu times
         # the robot's own torque about the CoM over the window, (z_i - z_C) x f_i, with the
-        # z_C of the last solve (see team_sums).
-        cx, cy = self.body_com if self.fit is not None else (0.0, 0.0)
+        # z_C of the last solve (see team_sums). Not `cx, cy = self.body_com if ... else
+        # (0.0, 0.0)`: compiled, that kept every Fit alive (test_native).
+        fit = self.ls.fit
+        cx = float(fit.theta[1]) if fit is not None else 0.0
+        cy = float(fit.theta[2]) if fit is not None else 0.0
         sensitivity = own_eta + cx * own_g1 + cy * own_g2
         if not self.ls.queue(((d_omega, -g1, -g2, w, sg),), (eta,), not self.pooled, weight, (sensitivity,)):
             return False
