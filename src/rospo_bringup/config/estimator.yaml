@@ -22,7 +22,7 @@
     mass_row_com_std: 0.006
     mass_smoothing: 0.1         # s: moving average of v_C and the force in stage 11
     rotation_smoothing: 0.1     # s: moving average of the rate and the torque in stage 9
-    thrust_tolerance: 0.01      # relative std of each robot's thrust coefficient, in stage 9's covariance
+    thrust_tolerance: 0.01      # relative std of each robot's thrust coefficient, in stages 9's and 11's covariances
     fit_row_period: 0.02
     fit_solve_period: 0.1
     friction_f_critical: 10.0

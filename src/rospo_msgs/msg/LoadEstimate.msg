@@ -17,7 +17,7 @@ uint32 rejected_samples       # own input samples rejected so far (NaN, inf, sta
 uint32 rejected_messages      # neighbour messages rejected so far (NaN, inf, stale, foreign)
 
 # How far to trust it (extensions). One standard deviation of mass (kg), inertia (kg m^2) and
-# z_c (m, the larger principal one), inertia's and z_c's counting the declared thrust_tolerance
+# z_c (m, the larger principal one), all three counting the declared thrust_tolerance
 # (a thrust error no residual shows); NaN with the quantity. A quantity is published (not NaN)
 # only once its standard deviation is below the publishing bound (z_c: 2 cm) and its value has
 # stayed within the lab-noise targets (5 %, 2 cm) of one value for publish_hold (5 s), and never

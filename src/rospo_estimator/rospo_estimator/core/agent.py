@@ -16,7 +16,7 @@ from rospo_estimator.core.average_consensus import AverageConsensus
 from rospo_estimator.core.centroid import CentroidConsensus, agreed_edge
 from rospo_estimator.core.edge import EdgeEstimator
 from rospo_estimator.core.graph import metropolis_weight
-from rospo_estimator.core.mass_fit import MassFit
+from rospo_estimator.core.mass_fit import THRUST_BLOCK, MassFit
 from rospo_estimator.core.messages import (CONVERGED_INERTIA, CONVERGED_MASS, CONVERGED_OMEGA, CONVERGED_V_C, CONVERGED_Z_C,
                        CONVERGED_Z_I, IDENTIFIED_ROTATION, IDENTIFIED_TRANSLATION, NAN, STAGE_CENTROID,
                        STAGE_COM_VELOCITY, STAGE_DIRECTION, STAGE_INERTIA_COM, STAGE_LENGTH, STAGE_MASS,
@@ -102,7 +102,8 @@ class AgentEstimator:
         self._heard_at: dict[int, int] = {}   # own samples handled when each neighbour's newest message came
         self.edges = {j: self._new_edge() for j in neighbors}
         self.centroid = CentroidConsensus(p.sample_time, p.rotate_centroid)
-        pool = RotationFit.team_sums_size(p.rotation_friction) + 1 if p.pool_rotation else 0
+        # The pool: stage 9's sums, stage 11's thrust block, and 1 (the share of robots having them).
+        pool = RotationFit.team_sums_size(p.rotation_friction) + THRUST_BLOCK + 1 if p.pool_rotation else 0
         self.consensus = AverageConsensus(_CHANNELS, p.consensus_stages, pool, _WRENCH, p.wrench_consensus_stages)
         self._pool_reference = [0.0] * pool        # own sums, team frame
         self._consensus_mean: list[float] = []     # every channel's mean this sample, the pool's last
@@ -115,7 +116,7 @@ class AgentEstimator:
         self.rotation: RotationFit | None = None
         self._mass_args = (p.sample_time, p.samples(p.mass_window), stride, p.mass_memory, p.mass_friction,
                            solve_every, p.friction_f_critical, p.mass_row_com_std, p.samples(p.mass_smoothing),
-                           p.friction_slow_speed, p.friction_slow_share)
+                           p.friction_slow_speed, p.friction_slow_share, p.thrust_tolerance)
         self.mass = MassFit(*self._mass_args)
         self.team_size = p.num_agents         # the robots the totals count: n, more once one joins
         self._count_since: tuple[int, int] | None = None    # (count, since stamp) above team_size
@@ -1045,8 +1046,8 @@ class AgentEstimator:
         if paused or self._gap > _BRIDGE_SAMPLES:
             self.mass.gap()
             return z_c
-        self.mass.step(self._com_velocity(omega, z_i, z_c, velocity), self._wrench_history[-2][0], self._gap,
-                       self._com[1])
+        held = self._wrench_history[-2]
+        self.mass.step(self._com_velocity(omega, z_i, z_c, velocity), held[0], self._gap, self._com[1], held[2])
         if self.mass.fit is not own.mass_fit:
             own.refresh_mass(self.mass, p)
             self._share(own)
@@ -1059,16 +1060,19 @@ class AgentEstimator:
         turns it: sums left in the old frame turned the team's z_C by 117 degrees when the fits
         went on)."""
         reference = rot.team_sums(turn)
+        reference.extend(self.mass.thrust_block())
         reference.append(1.0)
         self._pool_reference = reference
 
     def _solve_pooled(self, rot: RotationFit, turn) -> None:
         """Stage 9 on the team's mean sums (pool_rotation), turned from the team frame into our
-        body frame."""
+        body frame; stage 11's next solves count the team's thrust block."""
         mean = self._consensus_mean
         having = mean[-1] if len(mean) > _CHANNELS else 0.0
         if having > 0.5 / self.team_size:
-            rot.solve_team([v / having for v in mean[_CHANNELS:-1]], turn, float(self.team_size))
+            end = len(mean) - 1 - THRUST_BLOCK
+            rot.solve_team([v / having for v in mean[_CHANNELS:end]], turn, float(self.team_size))
+            self.mass.team_thrust([v / having for v in mean[end:-1]], float(self.team_size))
 
     def _com_score(self, std: float, age: int) -> float:
         """A held z_C's std counted larger with age: doubled after com_hold_time."""

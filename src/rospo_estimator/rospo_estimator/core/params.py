@@ -71,8 +71,8 @@ class EstimatorParams:
     # its std high (rotation_fit.py). Only with thrust_tolerance does the std stay honest.
     rotation_smoothing: float = 0.1
     # Each robot's thrust coefficient may be off by this much (relative standard deviation,
-    # independent between robots): stage 9's covariance counts what that does to J and z_C
-    # (pool_rotation). No residual shows it, and with averaged rates it is most of the error.
+    # independent between robots): stages 9's and 11's covariances count what that does to J,
+    # z_C and m (pool_rotation). No residual shows it, and in lab noise it is most of the error.
     thrust_tolerance: float = 0.01
     # One row every fit_row_period s, one solve every fit_solve_period s.
     fit_row_period: float = 0.02
