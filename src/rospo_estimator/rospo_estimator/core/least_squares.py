@@ -99,14 +99,13 @@ class NestedLeastSquares:
     @staticmethod
     def sums_size(dimension: int, models: tuple[int, ...]) -> int:
         """How many numbers sums() gives (no interleave)."""
-        return dimension * (dimension + 1) // 2 + dimension + 2 + len(models)
+        return triangle_size(dimension) + dimension + 2 + len(models)
 
     def sums(self) -> list[float]:
         """The information matrix (upper triangle, by rows), the right-hand side, sum y^2, the
         row count, and the residual sum of each model fitted to these rows alone (yy where
         the rows do not identify it yet), flat: what solve(sums) takes."""
-        p = self.p
-        flat = [self.a[i][j] for i in range(p) for j in range(i, p)]
+        flat = flat_upper(self.a)
         flat.extend(self.b)
         flat.append(self.yy)
         flat.append(self.count)
@@ -357,6 +356,24 @@ class NestedLeastSquares:
         theta_full = tuple(theta_q) + (0.0,) * (p - q)
         excitation = float(np.linalg.eigvalsh(np.array([row[:q] for row in norm[:q]]))[0])
         return Fit(theta_full, tuple(map(tuple, cov)), q, excitation, math.sqrt(rss / max(count, 1.0)), count)
+
+
+def triangle_size(p: int) -> int:
+    """How many numbers the upper triangle of a symmetric p x p matrix holds."""
+    return p * (p + 1) // 2
+
+
+def flat_upper(a) -> list[float]:
+    """A square matrix's upper triangle, by rows: the layout of sums() and of thrust blocks."""
+    p = len(a)
+    return [a[i][j] for i in range(p) for j in range(i, p)]
+
+
+def outer_upper(v, scale: float) -> list[float]:
+    """scale v v^T, upper triangle by rows: what a robot whose rows move by mu v, mu of
+    variance `scale`, adds to the covariance of their sums (the fits' thrust blocks)."""
+    p = len(v)
+    return [scale * v[i] * v[j] for i in range(p) for j in range(i, p)]
 
 
 def symmetric_from_flat(flat, p: int) -> tuple[list[list[float]], int]:

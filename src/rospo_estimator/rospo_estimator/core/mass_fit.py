@@ -20,15 +20,14 @@ the team's sum of those from a declared tolerance (thrust_block, team_thrust).
 import math
 
 from rospo_estimator.core.friction import SPEED_EPS, slow_weight, smooth_sign
-from rospo_estimator.core.least_squares import Fit, NestedLeastSquares
+from rospo_estimator.core.least_squares import Fit, NestedLeastSquares, outer_upper, triangle_size
 from rospo_estimator.core.moving_average import MovingAverage
 from rospo_estimator.core.windowed import WindowedIntegrals
 
 # Column counts of the candidate models: m; then viscous; then Coulomb.
 MODELS = {"none": (1,), "viscous": (2,), "viscous_coulomb": (3,), "auto": (1, 2, 3)}
-
-
-THRUST_BLOCK = 6     # the thrust block: the upper triangle of a 3 x 3 matrix
+_COLUMNS = 3
+THRUST_BLOCK = triangle_size(_COLUMNS)     # how many numbers thrust_block() gives
 
 
 class MassFit:
@@ -48,7 +47,7 @@ class MassFit:
         self.com_std_floor = com_std_floor
         # Two rows (x and y) per window. The rows that share a window's data are those of one
         # axis: x's noise is not y's, so a window holds two independent equations.
-        self.ls = NestedLeastSquares(3, MODELS[friction],
+        self.ls = NestedLeastSquares(_COLUMNS, MODELS[friction],
                                      memory_rows=2 * memory / (sample_time * stride),
                                      rows_per_window=window_samples / stride, f_critical=f_critical,
                                      batch=2 * solve_every, interleave=2,
@@ -107,8 +106,7 @@ class MassFit:
         against this robot's own force. Rows of either axis enter as dot products, so the block
         is the same in any world frame. The team's mean of it, times the robots counted, is
         what independent thrust errors add to A^T y's covariance."""
-        s, t2 = self.ls.bh, self.tolerance2
-        return [t2 * s[i] * s[j] for i in range(3) for j in range(i, 3)]
+        return outer_upper(self.ls.bh, self.tolerance2)
 
     def team_thrust(self, mean_block, robots: float) -> None:
         """The team's mean thrust block (thrust_block of every robot) and how many robots

@@ -18,12 +18,14 @@ fit knew (lab z_C's median |error| / std 1.3, at worst 8.8).
 import math
 
 from rospo_estimator.core.friction import RATE_EPS, slow_weight, smooth_sign
-from rospo_estimator.core.least_squares import Fit, NestedLeastSquares, symmetric_from_flat
+from rospo_estimator.core.least_squares import (Fit, NestedLeastSquares, flat_upper, outer_upper,
+                                                 symmetric_from_flat, triangle_size)
 from rospo_estimator.core.moving_average import MovingAverage
 from rospo_estimator.core.windowed import WindowedIntegrals
 
 # Column counts of the candidate models: J and c; then viscous; then Coulomb.
 MODELS = {"none": (3,), "viscous": (4,), "viscous_coulomb": (5,), "auto": (3, 4, 5)}
+_COLUMNS = 5
 
 
 class RotationFit:
@@ -46,7 +48,7 @@ class RotationFit:
         # errors over the family are mostly the model's (friction, the consensus), not the
         # rate's noise at the windows' ends; telling the two apart as the mass fit does made
         # z_C's std too small (median |error| / std 0.76 -> 1.20, lab seeds 22000-22099).
-        self.ls = NestedLeastSquares(5, MODELS[friction],
+        self.ls = NestedLeastSquares(_COLUMNS, MODELS[friction],
                                      memory_rows=memory / (sample_time * stride),
                                      rows_per_window=window_samples / stride, f_critical=f_critical,
                                      batch=solve_every)
@@ -107,7 +109,7 @@ class RotationFit:
     @staticmethod
     def team_sums_size(friction: str) -> int:
         """How many numbers team_sums() gives: the rows' sums, then the thrust block."""
-        return NestedLeastSquares.sums_size(5, MODELS[friction]) + _BLOCK
+        return NestedLeastSquares.sums_size(_COLUMNS, MODELS[friction]) + _BLOCK
 
     def _took(self, fit: Fit | None) -> None:
         self.ls.fit = fit
@@ -130,8 +132,7 @@ class RotationFit:
         sens = list(self.ls.bh)
         c, s = turn
         sens[1], sens[2] = c * sens[1] - s * sens[2], s * sens[1] + c * sens[2]
-        t2 = self.tolerance2
-        out.extend([t2 * sens[i] * sens[j] for i in range(5) for j in range(i, 5)])
+        out.extend(outer_upper(sens, self.tolerance2))
         return out
 
     def solve_team(self, sums, turn, robots: float = 1.0) -> None:
@@ -183,19 +184,19 @@ class RotationFit:
         return (float(self.fit.theta[3]), float(self.fit.theta[4]))
 
 
-_BLOCK = 15        # the thrust block: the upper triangle of a 5 x 5 matrix
+_BLOCK = triangle_size(_COLUMNS)     # how many numbers the thrust block holds
 
 
 def _turned_block(flat, c: float, s: float) -> list[float]:
     """A symmetric 5 x 5 matrix (upper triangle by rows) turned as _turned turns A."""
-    return _turned(list(flat) + [0.0] * 5, c, s)[:_BLOCK]
+    return _turned(list(flat) + [0.0] * _COLUMNS, c, s)[:_BLOCK]
 
 
 def _turned(sums, c: float, s: float) -> list[float]:
     """The sums of rows whose z_C columns (1 and 2) are turned by the angle (c, s): A' = M A M^T,
     b' = M b, M the identity with [[c, -s], [s, c]] in that block. The upper triangle of five
     columns is flat by rows (NestedLeastSquares.sums)."""
-    p = 5
+    p = _COLUMNS
     a, k = symmetric_from_flat(sums, p)
     for row in a:                       # A M^T: columns 1, 2
         x, y = row[1], row[2]
@@ -203,7 +204,7 @@ def _turned(sums, c: float, s: float) -> list[float]:
     r1, r2 = a[1], a[2]                 # M (A M^T): rows 1, 2
     a[1] = [c * u - s * v for u, v in zip(r1, r2)]
     a[2] = [s * u + c * v for u, v in zip(r1, r2)]
-    out = [a[i][j] for i in range(p) for j in range(i, p)]
+    out = flat_upper(a)
     b = list(sums[k:k + p])
     b[1], b[2] = c * b[1] - s * b[2], s * b[1] + c * b[2]
     out.extend(b)
