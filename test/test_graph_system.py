@@ -20,12 +20,14 @@ def files(exp):
     return exp / "bag", exp / "platform.yaml", exp / "graph.yaml"
 
 
-def offline_estimates(exp, **params):
+def offline_estimates(exp, own=None, **params):
+    """own: per agent, the parameters in which it differs from the team's."""
     bag, platform, graph = files(exp)
     g = load_graph(graph)
     data = read_experiment(bag, load_platform(platform), g)
     ts = float(np.median(np.diff(data.stamps_ns))) * 1e-9
-    net = NetworkRunner(g, EstimatorParams(num_agents=len(g.agents), sample_time=ts, **params))
+    team = EstimatorParams(num_agents=len(g.agents), sample_time=ts, **params)
+    net = NetworkRunner(g, team, agent_params={a: team.replace(**p) for a, p in (own or {}).items()})
     out = {a: [] for a in g.agents}
     for sample in data.samples:
         for a, e in net.step(sample).items():
@@ -37,16 +39,21 @@ def offline_estimates(exp, **params):
 def test_lockstep_playback_equals_the_in_process_network_to_the_last_bit(tmp_path):
     exp = experiment("rospo_ideal", 50.0)
     bag, platform, graph = files(exp)
-    # A params file with one non-default value: the agents must read it, or nothing matches.
+    # A params file with a non-default value for every node and one for agent 2's alone, and a
+    # --param over the file's: the agents must read all three, or nothing matches.
     params = tmp_path / "estimator.yaml"
     params.write_text(ROOT.joinpath("src/rospo_bringup/config/estimator.yaml").read_text()
-                      .replace("consensus_order: 0 ", "consensus_order: 2 "))
+                      .replace("consensus_order: 0 ", "consensus_order: 2 ")
+                      + "agent_2:\n  ros__parameters:\n    thrust_tolerance: 0.03\n")
     run = rospo("play", bag, "--platform", platform, "--graph", graph, "--out", tmp_path / "run", "--lockstep",
-                "--no-plots", "--params", params)
+                "--no-plots", "--params", params, "--param", "mass_memory=50")
     assert run.returncode == 0, run.stderr[-3000:] + run.stdout[-2000:]
     played = read_estimates(tmp_path / "run" / "estimates")
-    reference = offline_estimates(exp, consensus_order=2)
-    assert repr(dataclasses.astuple(reference[1][-1])) != repr(dataclasses.astuple(offline_estimates(exp)[1][-1]))
+    reference = offline_estimates(exp, {2: {"thrust_tolerance": 0.03}}, consensus_order=2, mass_memory=50.0)
+    last = repr(dataclasses.astuple(reference[1][-1]))
+    for other in (offline_estimates(exp), offline_estimates(exp, consensus_order=2, mass_memory=50.0),
+                  offline_estimates(exp, {2: {"thrust_tolerance": 0.03}}, consensus_order=2)):
+        assert last != repr(dataclasses.astuple(other[1][-1]))       # each of the three matters
     assert sorted(played) == sorted(reference)
     for agent, rows in reference.items():
         assert len(played[agent]) == len(rows) == 5001
@@ -158,9 +165,10 @@ def test_a_killed_agent_does_not_stop_the_others_in_a_live_run(tmp_path):
     assert metrics["mode"] == "live"
     fractions = {a: v["fraction_processed"] for a, v in metrics["live"]["per_agent"].items()}
     assert fractions["2"] < 6.0 / 14.0 and all(0.0 < f <= 1.0 for f in fractions.values()), fractions
-    # play says who fell behind: agent 2 (killed) estimated only the first 5 s of 14
-    warning = [line for line in run.stderr.splitlines() if line.startswith("rospo: warning: fell behind")]
-    assert len(warning) == 1 and "agent 2 " in warning[0], run.stderr[-2000:]
+    # play says what happened to whom: agent 2, killed, estimated only the first 5 s of 14
+    said = [line for line in run.stderr.splitlines()
+            if line.startswith(("rospo: warning: fell behind", "rospo: note: lost on the way"))]
+    assert len(said) == 1 and "agent 2 " in said[0] and "killed at 5 s" in said[0], run.stderr[-2000:]
     # the others found it silent, and said so while it lasted, not once per sample
     for a in (1, 3):
         log = (tmp_path / "run" / "logs" / f"agent_{a}.log").read_text()
@@ -415,6 +423,13 @@ def test_behind_warning_names_the_agents_that_fell_behind():
     assert behind_warning(live, {1: last(0, 0), 2: last(0, 0)}) is None
     assert behind_warning(live, {1: last(0, 2), 2: last(0, 0)}).startswith(
         "rospo: note: lost on the way: agent 1 100.0 % (0 inputs missed, 2 messages lost)")
+    # an agent the run killed on purpose is said so, and alone makes no warning
+    live["per_agent"]["2"]["fraction_processed"] = 0.5
+    assert behind_warning(live, {1: last(0, 0), 2: last(0, 0)}, {2: "killed at 30 s"}).startswith(
+        "rospo: note: lost on the way: agent 2 50.0 % (0 inputs missed, 0 messages lost; killed at 30 s)")
+    live["per_agent"]["1"]["fraction_processed"] = 0.9
+    assert behind_warning(live, {1: last(0, 0), 2: last(0, 0)}, {2: "killed at 30 s"}).startswith(
+        "rospo: warning: fell behind: agent 1 90.0 %")
 
 
 def test_the_link_delays_in_order_and_drops_its_share():

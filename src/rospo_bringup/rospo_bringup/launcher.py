@@ -50,6 +50,29 @@ def node_specs(graph, platform_file, mode: str, sample_time: float, params_file=
     return specs
 
 
+def resolve_parameters(specs, params_file, overrides: dict, directory) -> None:
+    """Each agent spec's parameters as its node is to read them, written to one file per node
+    (directory/<name>.yaml) and passed alone: the params file's sections that match the node
+    (rospo_estimator.io.params.node_parameters, as `offline` reads them), then the launcher's
+    own (agent_id, neighbors, num_agents, mode, sample_time: from the graph and the data), then
+    `overrides` (--param). Passed as `-p` beside the file, the command line lost to the file:
+    rcl files -p values under the /** section, which the file's /** then updates (rclpy 7.1.6)."""
+    import yaml
+
+    from rospo_estimator.io.params import node_parameters
+    directory = Path(directory)
+    directory.mkdir(parents=True, exist_ok=True)
+    for spec in specs:
+        if not spec.name.startswith("agent_"):
+            continue
+        merged = node_parameters(params_file, f"/{spec.name}") if params_file else {}
+        merged.update(spec.parameters)
+        merged.update(overrides)
+        path = directory / f"{spec.name}.yaml"
+        path.write_text(yaml.safe_dump({"/**": {"ros__parameters": merged}}, sort_keys=False))
+        spec.parameters, spec.params_file = {}, str(path)
+
+
 def executable_path(spec: NodeSpec) -> Path:
     """Where `ros2 run` looks: <prefix>/lib/<package>/<executable> on AMENT_PREFIX_PATH."""
     for prefix in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep):

@@ -291,17 +291,24 @@ def pushed_mass(seed, velocity_noise=0.0, force_noise=0.0, seconds=60.0, m=5.35,
     return est.mass / m - 1.0, est.mass_std / m
 
 
-def test_the_mass_std_counts_robots_whose_thrust_is_off():
+@pytest.mark.parametrize("tolerances", [(0.01, 0.01, 0.01), (0.003, 0.003, 0.03)])
+def test_the_mass_std_counts_robots_whose_thrust_is_off(tolerances):
     """Stage 11 as stage 9: three robots push, each measures its thrust off by its own factor
-    (1 + mu), mu of standard deviation 1 %, and the net force is their sum. Over many draws the
-    mass std, given the team's thrust block as the agents pool it, matches the errors' spread
-    (0.91 times it; the spread is 0.77 % of m); the residual's std alone is 0.12 times it."""
-    tolerance, m = 0.01, 5.35
+    (1 + mu), mu of standard deviation its own tolerance, and the net force is their sum. Over
+    many draws the mass std, given the team's thrust block as the agents pool it, matches the
+    errors' spread (0.91 times it with 1 % each, the spread 0.77 % of m; 0.93 with one robot
+    at 3 % and two at 0.3 %, each declaring its own, where the worst one's for all gives 5.9);
+    the residual's std alone is 0.12 and 0.31 times it."""
+    m = 5.35
     rng = random.Random(5)
-    errors, stds, bare = [], [], []
+    errors, stds, bare, worst_stds = [], [], [], []
     for draw in range(24):
-        mu = [rng.gauss(0.0, tolerance) for _ in range(3)]
-        fits = [MassFit(TS, 300, 2, math.inf, "auto", smoothing=10, thrust_tolerance=tolerance) for _ in range(3)]
+        mu = [rng.gauss(0.0, tolerance) for tolerance in tolerances]
+        fits = [MassFit(TS, 300, 2, math.inf, "auto", smoothing=10, thrust_tolerance=tolerance)
+                for tolerance in tolerances]
+        # the same robots all declaring the worst one's tolerance (what one number for all asks)
+        worst = [MassFit(TS, 300, 2, math.inf, "auto", smoothing=10, thrust_tolerance=max(tolerances))
+                 for _ in tolerances] if len(set(tolerances)) > 1 else []
         alone = MassFit(TS, 300, 2, math.inf, "auto", smoothing=10)
         v = [0.1, 0.0]
         for k in range(6000):
@@ -313,21 +320,25 @@ def test_the_mass_std_counts_robots_whose_thrust_is_off():
                 v[i] += TS * sum(f[i] for f in pushes) / m
             measured = [((1 + e) * fx, (1 + e) * fy) for e, (fx, fy) in zip(mu, pushes)]
             net = (sum(f[0] for f in measured), sum(f[1] for f in measured))
-            for fit, own in zip(fits, measured):
-                fit.step(tuple(v), net, 1, 0.0, own)
+            for team in (fits, worst):
+                for fit, own in zip(team, measured):
+                    fit.step(tuple(v), net, 1, 0.0, own)
+                if k % 10 == 0 and team:                     # as the agents pool it
+                    mean = [sum(b) / 3 for b in zip(*(fit.thrust_block() for fit in team))]
+                    for fit in team:
+                        fit.team_thrust(mean, 3.0)
             alone.step(tuple(v), net)
-            if k % 10 == 0:                                  # as the agents pool it
-                mean = [sum(b) / 3 for b in zip(*(fit.thrust_block() for fit in fits))]
-                for fit in fits:
-                    fit.team_thrust(mean, 3.0)
         errors.append(fits[0].mass - m)
         stds.append(fits[0].mass_std)
         bare.append(alone.mass_std)
+        worst_stds.extend([worst[0].mass_std] if worst else [])
     spread = math.sqrt(np.mean(np.square(errors)))
     assert spread > 1e-3 * m                                 # the mismatch does move the mass
     assert all(fit.mass == pytest.approx(fits[0].mass, rel=1e-9) for fit in fits)
     assert 0.6 < np.median(stds) / spread < 1.6, (np.median(stds), spread)
     assert np.median(bare) < 0.4 * spread, (np.median(bare), spread)
+    if worst_stds:      # the worst robot's tolerance for all: too cautious
+        assert np.median(worst_stds) / spread > 1.6, (np.median(worst_stds), spread)
 
 
 @pytest.mark.parametrize("noise", [{"velocity_noise": 0.005}, {"force_noise": 0.1}])

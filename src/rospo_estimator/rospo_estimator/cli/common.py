@@ -65,12 +65,28 @@ def experiment_timing(bag, platform):
         _fail(str(exc))
 
 
-def estimator_params(args, num_agents: int, sample_time: float):
+def estimator_params(args, num_agents: int, sample_time: float, agent: int | None = None):
+    """The estimator's parameters: the params file's sections for every node (or, given
+    `agent`, those its node /agent_<agent> reads, its own too), then --param on top."""
     from rospo_estimator.core.params import EstimatorParams
     from rospo_estimator.io.params import params_file_overrides, parse_overrides
     try:
-        overrides = params_file_overrides(args.params) if args.params else {}
+        node = "/**" if agent is None else f"/agent_{agent}"
+        overrides = params_file_overrides(args.params, node) if args.params else {}
         overrides.update(parse_overrides(args.param))
         return EstimatorParams(num_agents=num_agents, sample_time=sample_time, **overrides)
     except (ValueError, TypeError, OSError) as exc:
         _fail(str(exc))
+
+
+def agent_params(args, agents, sample_time: float) -> dict:
+    """Per agent, its parameters where they differ from the team's (estimator_params): the
+    params file's section for that agent's node."""
+    import sys
+
+    from rospo_estimator.io.params import undeclared_in_agent_sections
+    team = estimator_params(args, len(agents), sample_time)
+    own = {a: estimator_params(args, len(agents), sample_time, a) for a in agents}
+    for line in undeclared_in_agent_sections(args.params, agents) if args.params else ():
+        print(f"rospo: warning: {line}", file=sys.stderr)
+    return {a: p for a, p in own.items() if p != team}

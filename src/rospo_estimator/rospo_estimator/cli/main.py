@@ -3,7 +3,8 @@ import argparse
 import time
 from pathlib import Path
 
-from rospo_estimator.cli.common import _fail, estimator_params, experiment_timing, load_setup, reference_stream
+from rospo_estimator.cli.common import (_fail, agent_params, estimator_params, experiment_timing, load_setup,
+                                        reference_stream)
 
 
 def cmd_simulate(args) -> None:
@@ -43,7 +44,7 @@ def cmd_offline(args) -> None:
     if (out / "estimates").exists():
         _fail(f"{out / 'estimates'} exists already; choose another --out")
     out.mkdir(parents=True, exist_ok=True)
-    net = NetworkRunner(graph, params)
+    net = NetworkRunner(graph, params, agent_params=agent_params(args, graph.agents, ts))
     scorer = RunScorer(graph.agents, total, mass, inertia)
     elapsed = 0.0                                # in the estimator only, as before streaming
     with bags.BagWriter(out / "estimates", compress=True) as writer:

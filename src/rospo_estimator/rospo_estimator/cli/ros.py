@@ -5,7 +5,7 @@ import threading
 import time
 from pathlib import Path
 
-from rospo_estimator.cli.common import (_fail, estimator_params, experiment_timing, load_setup, reference_stream,
+from rospo_estimator.cli.common import (_fail, agent_params, experiment_timing, load_setup, reference_stream,
                                         truth_path)
 
 ROOT = Path(__file__).resolve()
@@ -32,10 +32,11 @@ def live_figures(stats, agents, samples: int, joined=(), sample_time: float = 0.
             "latency_p99_ms": 1e3 * everyone.percentile(99)}
 
 
-def behind_warning(live: dict, last_estimates: dict) -> str | None:
+def behind_warning(live: dict, last_estimates: dict, faults: dict | None = None) -> str | None:
     """One line naming the agents that lost anything in a run (input samples or neighbour
     messages, by their last counts): a warning if one estimated fewer than 99 % of the
-    samples, a note otherwise."""
+    samples, a note otherwise. faults: per agent, what the run itself did to it ("killed at
+    30 s"): its share is said with it, and does not make a warning."""
     parts = []
     behind = False
     for a, figures in sorted(live["per_agent"].items(), key=lambda item: int(item[0])):
@@ -43,9 +44,11 @@ def behind_warning(live: dict, last_estimates: dict) -> str | None:
         last = last_estimates.get(int(a))
         missed = last.missed_samples if last else 0
         lost = last.lost_messages if last else 0
+        fault = (faults or {}).get(int(a))
         if fraction < 0.99 or missed or lost:
-            behind = behind or fraction < 0.99
-            parts.append(f"agent {a} {100 * fraction:.1f} % ({missed} inputs missed, {lost} messages lost)")
+            behind = behind or (fraction < 0.99 and fault is None)
+            parts.append(f"agent {a} {100 * fraction:.1f} % ({missed} inputs missed, {lost} messages lost"
+                         + (f"; {fault})" if fault else ")"))
     if not parts:
         return None
     return (("rospo: warning: fell behind: " if behind else "rospo: note: lost on the way: ") + "; ".join(parts)
@@ -74,7 +77,7 @@ def play(bag, platform_path, graph_path, out, lockstep: bool, rate: float, args,
     `external` are not started here: they run elsewhere (their robot, another host) and are
     waited for on the graph like the others."""
     started = time.monotonic()        # start-up: from here to the first sample out
-    from rospo_bringup.launcher import Launched, NodeSpec, node_specs, resident_peak_mb
+    from rospo_bringup.launcher import Launched, NodeSpec, node_specs, resident_peak_mb, resolve_parameters
 
     from rospo_estimator.io import bags
     from rospo_estimator.nodes import player as player_mod
@@ -90,12 +93,9 @@ def play(bag, platform_path, graph_path, out, lockstep: bool, rate: float, args,
     if (out / "estimates").exists():
         _fail(f"{out / 'estimates'} exists already; choose another --out")
     total, ts = experiment_timing(bag, platform)         # from the metadata and the first stamps: no waiting
-    estimator_params(args, len(graph.agents), ts)          # refuse bad parameters before starting
+    agent_params(args, graph.agents, ts)                   # refuse bad parameters before starting
     mode = "lockstep" if lockstep else "live"
-    specs = node_specs(graph, Path(platform_path).resolve(), mode, ts,
-                       Path(args.params).resolve() if getattr(args, "params", None) else None)
-    for spec in specs[1:]:
-        spec.parameters.update(parse_overrides(getattr(args, "param", None)))
+    specs = node_specs(graph, Path(platform_path).resolve(), mode, ts)
     joining = None
     if join is not None:
         joining = _joining_spec(specs, graph, graph_path, join, external, link)
@@ -132,6 +132,12 @@ def play(bag, platform_path, graph_path, out, lockstep: bool, rate: float, args,
         _fail(f"a bridge is running already ({running[0]} has a publisher: another play, or rospo.launch.py?); "
               f"stop it, or pass --use-running-bridge to play into it")
     out.mkdir(parents=True, exist_ok=True)
+    try:
+        resolve_parameters(specs + ([joining] if joining is not None else []), getattr(args, "params", None),
+                           parse_overrides(getattr(args, "param", None)), out / "params")
+    except (ValueError, OSError) as exc:
+        player_mod.shutdown()
+        _fail(str(exc))
     launched = Launched(specs, out / "logs")
     node = None
     timers = []
@@ -206,7 +212,9 @@ def play(bag, platform_path, graph_path, out, lockstep: bool, rate: float, args,
     print(f"rospo: {mode}, {stats.samples_sent} samples in {stats.wall_s:.1f} s "
           f"({extra['samples_per_s']:.0f}/s); sample-to-estimate latency median "
           f"{live['latency_median_ms']:.1f} ms, p99 {live['latency_p99_ms']:.1f} ms; results in {out}")
-    warning = behind_warning(live, last_estimates)
+    faults = {fault[0]: f"{what} at {fault[1]:g} s" for what, fault in (("killed", kill), ("restarted", restart))
+              if fault}
+    warning = behind_warning(live, last_estimates, faults)
     if warning:
         print(warning, file=sys.stderr)
     return metrics

@@ -3,7 +3,7 @@
 It passes exactly what the ROS graph passes and with the same timing: when robot i handles
 sample k it holds, from each neighbour, the message that neighbour sent after sample k-1.
 """
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 
 from rospo_estimator.core.agent import AgentEstimator
 from rospo_estimator.core.graph import Graph, GraphError
@@ -12,14 +12,18 @@ from rospo_estimator.core.params import EstimatorParams
 
 
 class NetworkRunner:
-    def __init__(self, graph: Graph, params: EstimatorParams, agent_ids: Sequence[int] | None = None):
+    def __init__(self, graph: Graph, params: EstimatorParams, agent_ids: Sequence[int] | None = None,
+                 agent_params: Mapping[int, EstimatorParams] | None = None):
+        """agent_params: a robot's own parameters where they differ from `params` (a params
+        file's section for one agent node, as each node reads it)."""
         if agent_ids is not None and sorted(agent_ids) != sorted(graph.agents):
             raise GraphError(f"agents {sorted(agent_ids)} do not match the graph's agents {sorted(graph.agents)}")
         if params.num_agents != len(graph.agents):
             raise GraphError(f"num_agents is {params.num_agents} but the graph has {len(graph.agents)} agents")
         self.graph = graph
         self.params = params
-        self.agents = {a: AgentEstimator(a, graph.neighbors(a), params) for a in graph.agents}
+        self.agent_params = dict(agent_params or {})
+        self.agents = {a: AgentEstimator(a, graph.neighbors(a), self.params_of(a)) for a in graph.agents}
         self._outbox: dict[int, ExchangeMessage] = {}
         self.dead: set[int] = set()
         self._joined: dict[int, tuple[int, ...]] = {}    # per robot: those outside the graph that list it
@@ -34,7 +38,7 @@ class NetworkRunner:
         missing = sorted(set(neighbors) - set(self.agents))
         if missing:
             raise GraphError(f"agent {agent_id} lists neighbours {missing} that are not in the team")
-        self.agents[agent_id] = AgentEstimator(agent_id, neighbors, self.params)
+        self.agents[agent_id] = AgentEstimator(agent_id, neighbors, self.params_of(agent_id))
         for j in neighbors:
             self._joined[j] = (*self._joined.get(j, ()), agent_id)
 
@@ -43,10 +47,13 @@ class NetworkRunner:
         self.dead.add(agent_id)
         self._outbox.pop(agent_id, None)
 
+    def params_of(self, agent_id: int) -> EstimatorParams:
+        return self.agent_params.get(agent_id, self.params)
+
     def restart(self, agent_id: int) -> None:
         """Robot agent_id starts again from nothing, as a process that was killed and started
         again does: everything it had estimated, and its running sums, are lost."""
-        self.agents[agent_id] = AgentEstimator(agent_id, _restart_neighbors(self, agent_id), self.params)
+        self.agents[agent_id] = AgentEstimator(agent_id, _restart_neighbors(self, agent_id), self.params_of(agent_id))
         self._outbox.pop(agent_id, None)
         self.dead.discard(agent_id)
 

@@ -1,6 +1,7 @@
 """Estimator parameters from the command line and from ROS-style params files."""
 import dataclasses
 import math
+import re
 
 import yaml
 
@@ -33,14 +34,91 @@ def parse_overrides(pairs) -> dict:
     return out
 
 
-def params_file_overrides(path) -> dict:
-    """The `ros__parameters` of every node in a ROS 2 params file that names estimator fields.
+def params_file_overrides(path, node: str = "/**") -> dict:
+    """The estimator fields a ROS 2 params file gives the node `node` (node_parameters; the
+    default, the sections meant for every node).
 
     num_agents and sample_time are left out: they come from the graph and from the data."""
-    data = yaml.safe_load(open(path)) or {}
-    out = {}
-    for node in data.values():
-        for name, value in ((node or {}).get("ros__parameters") or {}).items():
-            if name in EstimatorParams.names() and name not in ("num_agents", "sample_time"):
-                out[name] = coerce(name, value)
+    return {name: coerce(name, value) for name, value in node_parameters(path, node).items()
+            if name in EstimatorParams.names() and name not in ("num_agents", "sample_time")}
+
+
+# What an agent node declares besides the estimator's and the control law's fields
+# (nodes/agent.py), and what every rclpy node has: test_params_files checks it against a node.
+AGENT_NODE_EXTRA = ("agent_id", "neighbors", "num_agents", "mode", "sample_time", "estimate_rate", "control",
+                    "use_sim_time", "start_type_description_service")
+
+
+def agent_node_parameters() -> frozenset:
+    from rospo_estimator.core.control import ControlParams
+    return frozenset((*EstimatorParams.names(), *(f.name for f in dataclasses.fields(ControlParams)),
+                      *AGENT_NODE_EXTRA))
+
+
+def undeclared_in_agent_sections(path, agents) -> list[str]:
+    """One line per parameter that a section meant for one agent's node (no wildcard in its
+    name) sets and the agent node does not declare: rclpy ignores those without a word, so a
+    misspelt name there would change nothing, silently."""
+    known = agent_node_parameters()
+    lines = []
+    for name, params in _sections(yaml.safe_load(open(path)) or {}, ""):
+        if "*" in name or not any(_matches(name, f"/agent_{a}") for a in agents):
+            continue
+        for key in params:
+            if key not in known:
+                lines.append(f"{path}: {name} sets {key!r}, which the agent node does not declare (ignored)")
+    return lines
+
+
+def node_parameters(path, node: str) -> dict:
+    """The parameters a ROS 2 params file gives the node of fully qualified name `node`
+    (/agent_3), as rcl resolves them: every section whose name matches it (its own name, with
+    or without the leading slash, nested namespaces, the wildcards * for one name and ** for
+    any), in the order the file lists them, a later section's value winning (rclpy 7.1.6 does
+    so: `agent_3` then `/**` gives agent_3 the wildcard's value). `node` "/**": only the
+    sections meant for every node (/**, /*: rospo's nodes have no namespace)."""
+    try:
+        data = yaml.safe_load(open(path))
+    except yaml.YAMLError as exc:
+        raise ValueError(f"{path}: not YAML ({str(exc).splitlines()[0]})") from None
+    if data is None:
+        return {}
+    if not isinstance(data, dict):
+        raise ValueError(f"{path}: a params file maps node names to ros__parameters")
+    out: dict = {}
+    for name, params in _sections(data, ""):
+        bad = [part for part in name.split("/")[1:] if part not in ("*", "**") and not re.fullmatch(r"\w+", part)]
+        if bad:     # as rcl refuses it
+            raise ValueError(f"{path}: node name {name!r}: a name is letters, digits and '_', or * or **")
+        if all(part in ("*", "**") for part in name.split("/")[1:]) or (node != "/**" and _matches(name, node)):
+            out.update(params)
     return out
+
+
+def _sections(data: dict, prefix: str):
+    """(node name, its flat parameters) of each ros__parameters section, in file order."""
+    for key, value in data.items():
+        name = f"{prefix.rstrip('/')}/{str(key).strip('/')}" if prefix or not str(key).startswith("/") else str(key)
+        if not isinstance(value, dict):
+            continue
+        if "ros__parameters" in value:
+            yield name, _flat(value.get("ros__parameters") or {}, "")
+        yield from _sections({k: v for k, v in value.items() if k != "ros__parameters"}, name)
+
+
+def _flat(params: dict, prefix: str) -> dict:
+    """Nested parameter names joined by dots, as ROS 2 names them."""
+    out = {}
+    for key, value in params.items():
+        if isinstance(value, dict):
+            out.update(_flat(value, f"{prefix}{key}."))
+        else:
+            out[f"{prefix}{key}"] = value
+    return out
+
+
+def _matches(pattern: str, node: str) -> bool:
+    """A section name against a fully qualified node name: * one name, ** any number."""
+    regex = "".join(".*" if part == "**" else "[^/]*" if part == "*" else re.escape(part)
+                    for part in re.split(r"(\*\*|\*)", pattern))
+    return re.fullmatch(regex.replace("/.*", "(/.*)?") if "**" in pattern else regex, node) is not None
