@@ -93,7 +93,7 @@ def test_the_spec_command_line_starts_a_robot_that_survives_silent_neighbours():
 
 
 def test_a_live_agent_publishes_at_most_estimate_rate_and_always_its_last_estimate():
-    """At 500 Hz an estimate per sample costs more than two cores have (README, Live
+    """At 500 Hz an estimate per sample costs more than two cores have (docs/evaluation.md, Live
     reliability): a live agent estimates every sample and publishes estimate_rate a second."""
     agent, feeder = run_fed(FEEDER, "feeder", ("agent_id:=2", "neighbors:=[1,3]", "num_agents:=4",
                                                "estimate_rate:=20.0"), "agent2-rate")
