@@ -183,3 +183,16 @@ def test_launch_plans_start_what_the_launch_files_promise(tmp_path):
     for launch in ("rospo.launch.py", "agent.launch.py", "closed_loop.launch.py"):   # thin: plan and arguments only
         text = (bringup / "launch" / launch).read_text()
         assert "launch_actions import description" in text and "Node(" not in text
+
+
+def test_nodes_publish_synchronously_unless_the_user_chose(monkeypatch):
+    """Fast DDS's asynchronous publishing cost the 200 Hz graph a tenth of the machine
+    (nodes/util.py): rospo's processes default to synchronous, and keep a user's own choice."""
+    from rospo_estimator.nodes.util import middleware_defaults
+    monkeypatch.delenv("RMW_FASTRTPS_PUBLICATION_MODE", raising=False)
+    middleware_defaults()
+    import os
+    assert os.environ["RMW_FASTRTPS_PUBLICATION_MODE"] == "SYNCHRONOUS"
+    monkeypatch.setenv("RMW_FASTRTPS_PUBLICATION_MODE", "ASYNCHRONOUS")
+    middleware_defaults()
+    assert os.environ["RMW_FASTRTPS_PUBLICATION_MODE"] == "ASYNCHRONOUS"

@@ -77,7 +77,7 @@ def cmd_closed_loop(args) -> None:
     from rospo_bringup.launcher import Launched
     from rospo_estimator import closed_loop as cl
     from rospo_estimator.cli.ros import _parse_kill, _write_raw
-    from rospo_estimator.nodes.util import fast_executor
+    from rospo_estimator.nodes.util import fast_executor, middleware_defaults
     from rospo_estimator.sim.generator import by_name
 
     try:
@@ -113,6 +113,7 @@ def cmd_closed_loop(args) -> None:
     steps = int(round(sc.duration * sc.rate_hz)) + 1
     print(f"rospo closed-loop: {sc.name} ({n} robots, {sc.rate_hz:g} Hz, {sc.duration:g} s), {mode}; "
           f"simulator, bridge and {n} agents with control on; results in {out}", flush=True)
+    middleware_defaults()
     rclpy.init()
     node = rclpy.create_node("rospo_closed_loop_recorder", start_parameter_services=False)
     recorder = _Recorder(node, topics)

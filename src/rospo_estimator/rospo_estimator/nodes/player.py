@@ -20,7 +20,7 @@ from rospo_estimator.histogram import LogHistogram
 from rospo_estimator.io import bags
 from rospo_estimator.nodes import qos
 from rospo_estimator.nodes.convert import estimate_from_raw, estimate_head_from_raw
-from rospo_estimator.nodes.util import fast_executor
+from rospo_estimator.nodes.util import fast_executor, middleware_defaults
 
 GIVE_UP_S = 20.0   # lockstep: no agent progressed for this long, something is broken
 
@@ -238,6 +238,7 @@ def _stamp_of(raw) -> int:
 
 def init() -> None:
     if not rclpy.ok():
+        middleware_defaults()
         rclpy.init()
 
 

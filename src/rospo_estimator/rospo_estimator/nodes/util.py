@@ -58,6 +58,19 @@ def parameter_from_args(args, name: str):
     return found
 
 
+# Fast DDS hands each publish to a thread of its own by default (ASYNCHRONOUS). Here, with
+# messages of a few hundred bytes at 200-500 Hz, that hand-off is the cost: 6 robots at 200 Hz
+# live took 1.91 of the 2 cores and estimated 96-97 % of the samples; SYNCHRONOUS, 1.73 and
+# 99.1-99.7 % (two runs each, estimate_rate 50). A user's own setting is kept.
+MIDDLEWARE_DEFAULTS = {"RMW_FASTRTPS_PUBLICATION_MODE": "SYNCHRONOUS"}
+
+
+def middleware_defaults() -> None:
+    """Before rclpy.init: the middleware settings rospo's rates need, where the user set none."""
+    for name, value in MIDDLEWARE_DEFAULTS.items():
+        os.environ.setdefault(name, value)
+
+
 def fast_executor(node):
     """The events executor (several times faster per message than the default one), with
     `node` added; the single-threaded one where rclpy has none. Spin it with spin_once: its
@@ -100,9 +113,12 @@ def _stop_once(signum, frame) -> None:
 
 def _spin_profiled(node) -> None:
     """ROSPO_PROFILE=DIR: the spin under cProfile, written to DIR/<node name>.prof at the end
-    (wall-clock times: on a full machine they include the time the process waited for a core)."""
+    (wall-clock times: on a full machine they include the time the process waited for a core;
+    ROSPO_PROFILE_CLOCK=thread times the spinning thread's own CPU instead)."""
     import cProfile
-    profile = cProfile.Profile()
+    import time
+    clock = time.thread_time if os.environ.get("ROSPO_PROFILE_CLOCK") == "thread" else time.perf_counter
+    profile = cProfile.Profile(clock)
     profile.enable()
     try:
         spin(node)
@@ -116,6 +132,7 @@ def run(make_node, argv=None) -> None:
     node's last log lines could not reach /rosout."""
     import sys
     from rclpy.signals import SignalHandlerOptions
+    middleware_defaults()
     rclpy.init(args=argv if argv is not None else sys.argv, signal_handler_options=SignalHandlerOptions.NO)
     signal.signal(signal.SIGINT, _stop_once)
     signal.signal(signal.SIGTERM, _stop_once)
