@@ -82,8 +82,11 @@ def test_the_spec_command_line_starts_a_robot_that_survives_silent_neighbours():
     line = next(line for line in feeder.output().splitlines() if line.startswith("ESTIMATES"))
     _, estimates, _, exchanged, _, rejected = line.split()
     assert int(exchanged) == 50          # one exchange message per input sample, even the bad one
-    assert int(estimates) == 49           # none for the NaN sample
     assert int(rejected) == 1
+    # estimate_rate (50 a second) of the 100 a second, never the NaN sample's, the newest last
+    line = next(line for line in feeder.output().splitlines() if line.startswith("SAMPLES"))
+    samples = [int(s) for s in line.split()[1].split(",")]
+    assert 20 not in samples and samples[-1] == 49 and 20 <= int(estimates) <= 27, samples
     out = agent.output()
     assert "agent 2: 50 samples handled, 1 rejected, 0 neighbour messages rejected" in out
     # No sample_time on the command line: taken from the inputs' stamps (10 ms apart here).

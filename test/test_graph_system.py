@@ -157,7 +157,7 @@ def test_a_killed_agent_does_not_stop_the_others_in_a_live_run(tmp_path):
     assert last[2] < 7.0, "agent 2 was killed at 5 s of playback"
     for a in (1, 3, 4):
         assert last[a] > 13.0, (a, last)
-        assert len(run.after(a, 9.0)) > 300
+        assert len(run.after(a, 9.0)) > 150      # of 5 s at estimate_rate, 50 a second
     # agents 3 and 4 still have their edge: their rate stays right after agent 2 died
     for a in (3, 4):
         assert run.omega_rms(run.after(a, 9.0)) < 0.02, a
@@ -186,7 +186,7 @@ def test_a_neighbour_stands_for_a_killed_agent_on_the_real_graph(tmp_path):
     assert "agent 2 is gone; standing for it" in log, log[-2000:]
     for a in (1, 3, 4):
         rows = [e for e in run.after(a, 22.0) if np.isfinite(e.z_i[0])]
-        assert len(rows) > 400, (a, len(rows))
+        assert len(rows) > 200, (a, len(rows))         # of 8 s at estimate_rate, 50 a second
         err = [np.hypot(*np.subtract(e.z_i, run.z_i_true[e.stamp_ns][a - 1])) for e in rows]
         assert np.sqrt(np.mean(np.square(err))) < 0.01, (a, np.sqrt(np.mean(np.square(err))))
 
@@ -217,7 +217,7 @@ def test_a_restarted_agent_rejoins_a_live_run_and_nobody_else_restarts(tmp_path)
         ("agent 2 is one new process after the restart", [(round(u, 2), e.sample) for u, e in zip(uncounted, rows)
                                                           if abs(u - uncounted[0]) > 0.5][:20], log[-2000:])
     late = run.after(2, 20.0)
-    assert len(late) > 300 and run.omega_rms(late) < 0.02
+    assert len(late) > 150 and run.omega_rms(late) < 0.02       # of 10 s at 50 estimates a second
     for a in (1, 3, 4):
         assert run.estimates[a][-1].rejected_messages == 0, a
     for a, degree in ((3, 2), (4, 1)):

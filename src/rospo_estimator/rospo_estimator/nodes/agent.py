@@ -53,8 +53,11 @@ def default_name(args=None) -> str:
 _INFER_SAMPLES = 20        # input samples whose spacing gives the sample time when none is set
 # Live estimates a second, at most. An estimate costs a publish here and a delivery at every
 # reader: at 500 Hz, one per sample took the two cores of this machine past full (4 robots,
-# their bridge and a recorder). At 200 Hz and below every sample is published.
-ESTIMATE_RATE = 200.0
+# their bridge and a recorder); at 200 Hz with 6 robots, 200 a second left the recorder 0.26 of
+# a core and the graph 96-99 % of the samples, 50 a second 0.18 and 99.1-99.7 %. 50 Hz is
+# past what a plot or an operator follows; the control law takes every sample's estimate
+# inside the node, not from the topic.
+ESTIMATE_RATE = 50.0
 _HELD_S = 0.05             # an estimate held back is published once no input came for this long
 
 
