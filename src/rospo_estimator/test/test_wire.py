@@ -52,10 +52,19 @@ def _random_exchange(r: random.Random) -> Exchange:
     return e
 
 
-def test_exchange_bytes_read_as_rclpy_wrote_them_and_back():
+@pytest.mark.parametrize("passes", [1, 2])
+def test_exchange_bytes_read_as_rclpy_wrote_them_and_back(passes):
+    """Twice over the same messages too: the second pass reads with the shapes the first one
+    kept per size (one struct for the whole message), many of them at a size that another
+    shape has too, where the counts in the bytes must send the read back to the long way."""
     r = random.Random(5)
-    for _ in range(300):
-        msg = _random_exchange(r)
+    messages = [_random_exchange(r) for _ in range(300)]
+    sizes = {}
+    for msg in messages:
+        sizes.setdefault(len(serialize_message(msg)), set()).add(tuple(
+            len(getattr(msg, name)) for name in ("edge_ids", "flow", "departed_ids", "edge_lag", "kept_ids")))
+    assert any(len(shapes) > 1 for shapes in sizes.values())        # shapes do collide by size
+    for msg in messages * passes:
         values = wire.EXCHANGE.decode(serialize_message(msg))
         assert values[0] == msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
         assert values[1] == msg.header.frame_id

@@ -31,12 +31,69 @@ def _codes(kind: str) -> str:
     return kind
 
 
+_SCALAR, _SLICE, _TIME, _TEXT = range(4)
+_SHAPES_KEPT = 64          # per layout; a run's messages have a handful
+
+
+class _Whole(struct.Struct):
+    """One shape of a layout as one struct: its format, the positions of its counts in the
+    unpacked values (to check a buffer against the shape), and how to rebuild each field."""
+
+    def __init__(self, kinds, shape: tuple[int, ...]):
+        fmt, pos, index, lengths = "<", 0, 0, iter(shape)
+        counts, plan = [], []
+        for kind in kinds:
+            if kind in _VARIABLE:
+                n = next(lengths)
+                pad = -pos % 4
+                fmt += "x" * pad + "I"
+                pos += pad + 4
+                counts.append((index, n))
+                index += 1
+                if kind == "string":
+                    fmt += f"{n}s"
+                    pos += n
+                    plan.append((_TEXT, index, n))
+                    index += 1
+                else:
+                    if n:
+                        size = _SIZE[kind[0]]
+                        pad = -pos % size
+                        fmt += "x" * pad + f"{n}{kind[0]}"
+                        pos += pad + size * n
+                    plan.append((_SLICE, index, index + n))
+                    index += n
+                continue
+            codes = _codes(kind)
+            size = _SIZE[codes[0]]
+            pad = -pos % size
+            fmt += "x" * pad + codes
+            pos += pad + size * len(codes)
+            if kind == "time":
+                plan.append((_TIME, index, index + 2))
+            elif kind[0].isdigit():
+                plan.append((_SLICE, index, index + len(codes)))
+            else:
+                plan.append((_SCALAR, index, index + 1))
+            index += len(codes)
+        super().__init__(fmt)
+        self.counts = tuple(counts)
+        self.plan = tuple(plan)
+
+
 class Layout:
     """One message type's field kinds, in order; decode and encode its little-endian CDR."""
 
     def __init__(self, *kinds: str):
+        self._kinds = kinds
         self._segments = self._split(kinds)
         self._structs: dict[tuple[int, int], struct.Struct] = {}
+        # The whole message as one struct, per shape (the lengths of its variable fields): a
+        # robot's messages keep one shape for a run, and one pack or unpack of all fields took
+        # half the time of one per run of fields. Not for string[] (JointState's names).
+        self._flat = "string[]" not in kinds
+        self._whole: dict[tuple[int, ...], _Whole] = {}
+        self._by_size: dict[int, tuple[tuple[int, ...], _Whole]] = {}
 
     @staticmethod
     def _split(kinds):
@@ -71,10 +128,66 @@ class Layout:
         """The field values in order, or None if buf is not little-endian CDR of this layout."""
         if bytes(buf[:4]) != _LITTLE:
             return None
+        if self._flat:
+            known = self._by_size.get(len(buf))
+            if known is not None:
+                try:
+                    out = self._decode_whole(known[0], known[1], buf)
+                except (struct.error, UnicodeDecodeError, IndexError):
+                    out = None
+                if out is not None:
+                    return out
         try:
-            return self._decode(memoryview(buf)[4:])
+            out = self._decode(memoryview(buf)[4:])
         except (struct.error, UnicodeDecodeError, IndexError):
             return None
+        if self._flat:
+            shape = self._shape(out)
+            self._by_size[len(buf)] = (shape, self._whole_struct(shape))
+        return out
+
+    def _shape(self, values) -> tuple[int, ...]:
+        """The lengths of the variable fields: a string's in bytes with its NUL, a sequence's
+        in elements."""
+        shape = []
+        for kind, value in zip(self._kinds, values):
+            if kind == "string":
+                shape.append(len(value.encode()) + 1)
+            elif kind in _VARIABLE:
+                shape.append(len(value))
+        return tuple(shape)
+
+    def _whole_struct(self, shape: tuple[int, ...]) -> "_Whole":
+        found = self._whole.get(shape)
+        if found is None:
+            if len(self._whole) >= _SHAPES_KEPT:      # a stream of ever new shapes: start again
+                self._whole.clear()
+                self._by_size.clear()
+            found = self._whole[shape] = _Whole(self._kinds, shape)
+        return found
+
+    @staticmethod
+    def _decode_whole(shape, whole: "_Whole", buf) -> list | None:
+        """Decoded with the struct of a shape seen before at this size, or None if the counts
+        in buf are not that shape's."""
+        if len(buf) - 4 < whole.size:
+            return None
+        flat = whole.unpack_from(buf, 4)
+        for i, n in whole.counts:
+            if flat[i] != n:
+                return None
+        out = []
+        append = out.append
+        for op, i, j in whole.plan:
+            if op == _SCALAR:
+                append(flat[i])
+            elif op == _SLICE:
+                append(flat[i:j])
+            elif op == _TIME:
+                append(flat[i] * _NS + flat[i + 1])
+            else:
+                append(flat[i][:-1].decode() if j else "")
+        return out
 
     def _decode(self, data) -> list:
         out, pos = [], 0
@@ -127,6 +240,30 @@ class Layout:
 
     def encode(self, values) -> bytes:
         """CDR bytes for the field values in order (fixed arrays and sequences as sequences)."""
+        if not self._flat:
+            return self._encode(values)
+        flat, shape = [], []
+        for kind, value in zip(self._kinds, values):
+            if kind in _VARIABLE:
+                if kind == "string":
+                    value = value.encode() + b"\x00"
+                    shape.append(len(value))
+                    flat.append(len(value))
+                    flat.append(value)
+                else:
+                    shape.append(len(value))
+                    flat.append(len(value))
+                    flat.extend(value)
+            elif kind == "time":
+                flat.extend(divmod(value, _NS))
+            elif kind[0].isdigit():
+                flat.extend(value)
+            else:
+                flat.append(value)
+        return _LITTLE + self._whole_struct(tuple(shape)).pack(*flat)
+
+    def _encode(self, values) -> bytes:
+        """encode, a run of fixed fields at a time."""
         parts, pos, it = [_LITTLE], 0, iter(values)
         for index, (run, variable) in enumerate(self._segments):
             s = self._struct(index, pos)
