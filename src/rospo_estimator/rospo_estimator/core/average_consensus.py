@@ -49,41 +49,48 @@ class AverageConsensus:
         live neighbour (W_ij, X_j, X_i) with both sums of the same sample, or (W_ij, X_j) to
         pair X_j with this robot's latest sums; `samples` sample times since the last step
         (more where input samples were lost)."""
-        own = self.flow
-        pairs = [(f[0], f[1], f[2] if len(f) > 2 else own) for f in neighbor_flows]
-        value = list(reference)
+        own: list[float] = self.flow
+        # Typed lists, each flow copied once: the compiled core then reads and adds unboxed
+        # floats instead of going through the generic protocols (the same sums, in the same
+        # order: bit for bit the values of before).
+        pairs: list[tuple[float, list[float], list[float]]] = []
+        for f in neighbor_flows:
+            pairs.append((float(f[0]), list(f[1]), list(f[2]) if len(f) > 2 else own))
+        value: list[float] = list(reference)
         flow: list[float] = []
-        append = flow.append
         c = 0
         if len(pairs) == 2:
             # Degree 2 (rings, paths) written out: a third less time than the loop below in
             # this CPython, the same sums in the same order.
-            (w1, t1, m1), (w2, t2, m2) = pairs
+            w1, t1, m1 = pairs[0]
+            w2, t2, m2 = pairs[1]
             for first, last in self._spans:
                 for d in range(first, last):
                     x = value[d] + w1 * (t1[c] - m1[c]) + w2 * (t2[c] - m2[c])
                     value[d] = x
-                    append(own[c] + x)
+                    flow.append(own[c] + x)
                     c += 1
         else:
             for first, last in self._spans:
-                c = _stage(value, pairs, own, append, first, last, c)
+                c = _stage(value, pairs, own, flow, first, last, c)
         if samples != 1:
-            x = flow
-            flow = [o + samples * (f - o) for o, f in zip(own, x)]
+            stepped = flow
+            flow = [o + samples * (f - o) for o, f in zip(own, stepped)]
         self.value = value
         self.flow = flow
         return value
 
 
-def _stage(value: list[float], pairs, own: list[float], append, first: int, last: int, c: int) -> int:
+def _stage(value: list[float], pairs: list[tuple[float, list[float], list[float]]], own: list[float],
+           flow: list[float], first: int, last: int, c: int) -> int:
     """One stage over channels first..last-1, whose running sums start at flow index c: each
-    value corrected by its neighbours' differences, its new sum appended. Returns the next index."""
+    value corrected by its neighbours' differences, its new sum appended to flow. Returns the
+    next index."""
     for d in range(first, last):
         x = value[d]
         for weight, theirs, mine in pairs:
             x += weight * (theirs[c] - mine[c])
         value[d] = x
-        append(own[c] + x)
+        flow.append(own[c] + x)
         c += 1
     return c
