@@ -23,29 +23,32 @@ class MovingAverage:
         self._recent.clear()
         self._since_exact = 0
 
-    def push(self, values) -> tuple | None:
+    def push(self, values: tuple[float, ...]) -> tuple[float, ...] | None:
         """The mean of the last `samples` values; None until that many came since the last
         reset (a shorter average would not be one filter throughout a fit's window). Running
-        sums, summed anew once every `samples` pushes so that rounding does not build up."""
+        sums, summed anew once every `samples` pushes so that rounding does not build up.
+        Index loops over typed lists, not zip: the compiled core then adds unboxed floats."""
         b = self.samples
         if b == 1:
             return tuple(values)
         recent = self._recent
         recent.append(values)
+        prev: list[float] = self._sums
+        sums: list[float]
         if len(recent) > b:
-            old = recent.popleft()
+            old: tuple[float, ...] = recent.popleft()
             self._since_exact += 1
             if self._since_exact >= b:
                 self._since_exact = 0
                 sums = [math.fsum(v[i] for v in recent) for i in range(self.size)]
             else:
-                sums = [s + v - o for s, v, o in zip(self._sums, values, old)]
+                sums = [prev[i] + values[i] - old[i] for i in range(min(len(prev), len(values), len(old)))]
         elif len(recent) == 1:
             sums = list(values)
         else:
-            sums = [s + v for s, v in zip(self._sums, values)]
+            sums = [prev[i] + values[i] for i in range(min(len(prev), len(values)))]
         self._sums = sums
         if len(recent) < b:
             return None
         scale = 1.0 / b
-        return tuple(scale * s for s in sums)
+        return tuple([scale * x for x in sums])

@@ -24,12 +24,13 @@ class WindowedIntegrals:
         self._index = 0
         self._since_row = 0
 
-    def push(self, point, increments) -> tuple | None:
+    def push(self, point: tuple[float, ...], increments: tuple[float, ...]) -> tuple | None:
         """Add one interval's integrals; `point` is the state at its end. Every `stride` samples,
         once a whole window is held, returns (point - point W ago, integrals over the window).
         Rows end at samples W + stride - 1 + j stride after a reset, so they start at
         stride - 1 + j stride: only those samples are kept."""
-        sums = self.sums = [s + d for s, d in zip(self.sums, increments)]
+        prev: list[float] = self.sums
+        sums = self.sums = [prev[i] + increments[i] for i in range(min(len(prev), len(increments)))]
         index = self._index
         self._index = index + 1
         stride = self.stride
@@ -41,5 +42,8 @@ class WindowedIntegrals:
         if self._since_row < stride:
             return None
         self._since_row = 0
+        old_point: tuple[float, ...]
+        old_sums: list[float]
         old_point, old_sums = self._history.popleft()      # sample index - W
-        return (tuple(a - b for a, b in zip(point, old_point)), [a - b for a, b in zip(sums, old_sums)])
+        return (tuple([point[i] - old_point[i] for i in range(min(len(point), len(old_point)))]),
+                [sums[i] - old_sums[i] for i in range(min(len(sums), len(old_sums)))])
