@@ -226,8 +226,9 @@ print("STAMPS", ",".join(map(str, stamps)), "REJECTED", max(e.rejected_samples f
 
 
 def test_an_agent_takes_its_inputs_as_one_message_or_the_pair_and_each_sample_once():
+    # estimate_rate 0: every sample's estimate is published, the evidence of each one taken
     agent, feeder = run_fed(SWITCHER, "switcher", ("agent_id:=2", "neighbors:=[1,3]", "num_agents:=4",
-                                                   "sample_time:=0.01"), "agent2")
+                                                   "sample_time:=0.01", "estimate_rate:=0.0"), "agent2")
     line = next(line for line in feeder.output().splitlines() if line.startswith("STAMPS"))
     _, stamps, _, rejected, _, pair = line.split()
     assert [int(s) for s in stamps.split(",")] == list(range(60))    # every sample, once, in order
