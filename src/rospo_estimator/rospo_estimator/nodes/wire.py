@@ -31,6 +31,15 @@ def _codes(kind: str) -> str:
     return kind
 
 
+def _fixed(kind: str, pos: int) -> tuple[str, int]:
+    """A fixed-size field's struct format at data offset pos, its padding first, and the
+    offset after it."""
+    codes = _codes(kind)
+    size = _SIZE[codes[0]]
+    pad = -pos % size
+    return "x" * pad + codes, pos + pad + size * len(codes)
+
+
 _SCALAR, _SLICE, _TIME, _TEXT = range(4)
 _SHAPES_KEPT = 64          # per layout; a run's messages have a handful
 
@@ -64,18 +73,16 @@ class _Whole(struct.Struct):
                     plan.append((_SLICE, index, index + n))
                     index += n
                 continue
-            codes = _codes(kind)
-            size = _SIZE[codes[0]]
-            pad = -pos % size
-            fmt += "x" * pad + codes
-            pos += pad + size * len(codes)
+            part, pos = _fixed(kind, pos)
+            fmt += part
+            width = len(_codes(kind))
             if kind == "time":
                 plan.append((_TIME, index, index + 2))
             elif kind[0].isdigit():
-                plan.append((_SLICE, index, index + len(codes)))
+                plan.append((_SLICE, index, index + width))
             else:
                 plan.append((_SCALAR, index, index + 1))
-            index += len(codes)
+            index += width
         super().__init__(fmt)
         self.counts = tuple(counts)
         self.plan = tuple(plan)
@@ -93,7 +100,7 @@ class Layout:
         # half the time of one per run of fields. Not for string[] (JointState's names).
         self._flat = "string[]" not in kinds
         self._whole: dict[tuple[int, ...], _Whole] = {}
-        self._by_size: dict[int, tuple[tuple[int, ...], _Whole]] = {}
+        self._by_size: dict[int, _Whole] = {}       # the shape last read at each size
 
     @staticmethod
     def _split(kinds):
@@ -116,11 +123,8 @@ class Layout:
         if found is None:
             fmt, pos = "<", offset
             for kind in self._segments[index][0]:
-                codes = _codes(kind)
-                size = _SIZE[codes[0]]
-                pad = -pos % size
-                fmt += "x" * pad + codes
-                pos += pad + size * len(codes)
+                part, pos = _fixed(kind, pos)
+                fmt += part
             found = self._structs[key] = struct.Struct(fmt)
         return found
 
@@ -132,7 +136,7 @@ class Layout:
             known = self._by_size.get(len(buf))
             if known is not None:
                 try:
-                    out = self._decode_whole(known[0], known[1], buf)
+                    out = self._decode_whole(known, buf)
                 except (struct.error, UnicodeDecodeError, IndexError):
                     out = None
                 if out is not None:
@@ -142,8 +146,7 @@ class Layout:
         except (struct.error, UnicodeDecodeError, IndexError):
             return None
         if self._flat:
-            shape = self._shape(out)
-            self._by_size[len(buf)] = (shape, self._whole_struct(shape))
+            self._by_size[len(buf)] = self._whole_struct(self._shape(out))
         return out
 
     def _shape(self, values) -> tuple[int, ...]:
@@ -167,7 +170,7 @@ class Layout:
         return found
 
     @staticmethod
-    def _decode_whole(shape, whole: "_Whole", buf) -> list | None:
+    def _decode_whole(whole: "_Whole", buf) -> list | None:
         """Decoded with the struct of a shape seen before at this size, or None if the counts
         in buf are not that shape's."""
         if len(buf) - 4 < whole.size:
