@@ -11,6 +11,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/Exchange.msg"
   "msg/AgentInput.msg"
   "msg/Join.msg"
+  "msg/RecordedBatch.msg"
   DEPENDENCIES std_msgs geometry_msgs
 )
 

@@ -156,3 +156,28 @@ def test_big_endian_bytes_go_through_rclpy_and_garbage_is_not_read():
     assert wire.EXCHANGE.decode(b"\x00\x01") is None
     with pytest.raises(Exception):
         convert.twist_from_raw(b"\x00\x01\x00\x00" + bytes(10))
+
+
+def test_a_batch_of_recorded_messages_reads_as_rclpy_wrote_it_and_back():
+    """The player's RecordedBatch: the topics and each message's bytes come back whole, from
+    rclpy's CDR and into it, whatever the lengths (alignment after odd-length topics and parts);
+    counts that disagree, or truncated bytes, are not read."""
+    from rospo_msgs.msg import RecordedBatch
+    r = random.Random(7)
+    for _ in range(200):
+        k = r.randrange(6)
+        topics = ["/" + "x" * r.randrange(12) for _ in range(k)]
+        parts = [bytes(r.randrange(256) for _ in range(r.randrange(60))) for _ in range(k)]
+        m = RecordedBatch()
+        m.topics, m.data = topics, b"".join(parts)
+        m.ends = [sum(len(p) for p in parts[:i + 1]) for i in range(k)]
+        assert wire.batch_parts(serialize_message(m)) == list(zip(topics, parts))
+        back = deserialize_message(wire.batch_bytes(topics, parts), RecordedBatch)
+        assert list(back.topics) == topics and bytes(back.data) == b"".join(parts) and list(back.ends) == list(m.ends)
+    good = wire.batch_bytes(["/a", "/b"], [b"abc", b"de"])
+    assert wire.batch_parts(good) == [("/a", b"abc"), ("/b", b"de")]
+    assert wire.batch_parts(good[:-1]) is None                       # a byte short
+    assert wire.batch_parts(good + b"x") is None                     # one too many
+    assert wire.batch_parts(b"\x00\x00" + good[2:]) is None          # big-endian
+    assert wire.batch_parts(wire.batch_bytes(["/a"], [b"abc", b"de"])) is None   # two parts, one topic
+    assert wire.batch_parts(b"\x00\x01\x00\x00\xff\xff") is None

@@ -96,6 +96,7 @@ def play(bag, platform_path, graph_path, out, lockstep: bool, rate: float, args,
     agent_params(args, graph.agents, ts)                   # refuse bad parameters before starting
     mode = "lockstep" if lockstep else "live"
     specs = node_specs(graph, Path(platform_path).resolve(), mode, ts)
+    specs[0].parameters["source"] = "replay"          # the bag batched: one delivery per sample (nodes/player.py)
     joining = None
     if join is not None:
         joining = _joining_spec(specs, graph, graph_path, join, external, link)
@@ -145,8 +146,11 @@ def play(bag, platform_path, graph_path, out, lockstep: bool, rate: float, args,
         grid = bags.turret_twist(platform.turrets[0])
         node = player_mod.Player(bag, graph.agents, grid, mode, rate, record_all=record_all,
                                  estimates_path=out / "estimates")
-        expected = {t: 1 for t in (bags.JOINT_STATES, bags.PLATFORM_POSE,
-                                   *[bags.turret_twist(t) for t in platform.turrets])}
+        if getattr(args, "use_running_bridge", False):      # one on the bag's topics, as rospo.launch.py starts it
+            expected = {t: 1 for t in (bags.JOINT_STATES, bags.PLATFORM_POSE,
+                                       *[bags.turret_twist(t) for t in platform.turrets])}
+        else:
+            expected = {bags.REPLAY: 1}
         for a in graph.agents:
             if joining is not None and a == join[0]:
                 continue              # it starts later

@@ -15,6 +15,7 @@ REFERENCE = "/rospo/reference"
 JOINT_COMMANDS = "/rospo/joint_commands"
 COMMAND_ERROR = "/rospo/command_error"
 SIM_COM_TWIST = "/rospo/sim/com_twist"
+REPLAY = "/rospo/replay"            # a bag's messages batched, player to bridge (rospo_msgs/RecordedBatch)
 POSE = "geometry_msgs/msg/PoseStamped"
 TWIST = "geometry_msgs/msg/TwistStamped"
 JOINT_STATE = "sensor_msgs/msg/JointState"

@@ -8,6 +8,8 @@ world) for agent i driving turret i, all on the stamps of turret_1's twist (see 
 the same samples as one rospo_msgs/AgentInput each on /agent_<i>/input, which rospo's agents
 take instead (the pair is published only while something subscribes to it).
 With source:=mavlink, rotor speeds, servo angles and yaw come from a MAVLink 2 link instead.
+With source:=replay, the same topics come batched on /rospo/replay (rospo_msgs/RecordedBatch),
+as `scripts/rospo play` sends a bag: one delivery per sample instead of one per topic.
 
 The way back (interfaces.md section 6): /agent_<i>/force_command (WrenchStamped, world) of
 every robot becomes /rospo/joint_commands (JointState: turret_<i>_rotor velocity, rad/s, and
@@ -22,15 +24,19 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 
-from rospo_msgs.msg import AgentInput
+from rospo_msgs.msg import AgentInput, RecordedBatch
 
 from rospo_estimator.io import bags
 from rospo_estimator.nodes import qos
 from rospo_estimator.io.bridge_core import Actuators, BridgeCore, CommandCore, yaw_from_quaternion
 from rospo_estimator.io.files import ConfigError, load_platform
 from rospo_estimator.nodes.util import required, run
+from rospo_estimator.nodes.wire import batch_parts
 from rospo_estimator.nodes.convert import (input_bytes, joint_names, joint_state, joint_state_from_raw, pose_from_raw,
                                            stamp_header, twist_bytes, twist_from_raw, wrench_bytes, wrench_from_raw)
+
+
+SOURCES = ("topics", "mavlink", "replay")
 
 
 class BridgeNode(Node):
@@ -42,8 +48,8 @@ class BridgeNode(Node):
         url = self.declare_parameter("mavlink_url", "udpin:127.0.0.1:14550").value
         if self.mode not in qos.MODES:
             raise SystemExit(f"bridge: mode must be one of {qos.MODES}, got {self.mode!r}")
-        if source not in ("topics", "mavlink"):
-            raise SystemExit(f"bridge: source must be 'topics' or 'mavlink', got {source!r}")
+        if source not in SOURCES:
+            raise SystemExit(f"bridge: source must be one of {SOURCES}, got {source!r}")
         try:
             self.platform = load_platform(path)
         except ConfigError as exc:
@@ -62,14 +68,22 @@ class BridgeNode(Node):
         self._split = [(True, True)] * n
         self.create_timer(0.2, self._watch_split)
         # Raw CDR in and out (nodes/wire.py): rosidl's Python messages cost more than the work.
-        for i, turret in enumerate(p.turrets):
-            self.create_subscription(TwistStamped, bags.turret_twist(turret),
-                                     lambda raw, i=i: self._on_twist(i, raw), in_qos, raw=True)
         self.mavlink = None
+        self._handlers = {bags.turret_twist(turret): (lambda raw, i=i: self.core.turret_twist(i, *twist_from_raw(raw)))
+                          for i, turret in enumerate(p.turrets)}
+        self._handlers[bags.JOINT_STATES] = lambda raw: self.core.joint_state(*joint_state_from_raw(raw))
+        self._handlers[bags.PLATFORM_POSE] = self._take_pose
+        self.batches_rejected = 0
+        if source == "replay":
+            self.create_subscription(RecordedBatch, bags.REPLAY, self._on_batch, in_qos, raw=True)
+        else:
+            for i, turret in enumerate(p.turrets):
+                self.create_subscription(TwistStamped, bags.turret_twist(turret),
+                                         lambda raw, i=i: self._on_twist(i, raw), in_qos, raw=True)
         if source == "topics":
             self.create_subscription(JointState, bags.JOINT_STATES, self._on_joints, in_qos, raw=True)
             self.create_subscription(PoseStamped, bags.PLATFORM_POSE, self._on_pose, in_qos, raw=True)
-        else:
+        elif source == "mavlink":
             from rospo_estimator.io.mavlink import MavlinkSource
             try:
                 self.mavlink = MavlinkSource(url, p)
@@ -93,8 +107,26 @@ class BridgeNode(Node):
         self._flush()
 
     def _on_pose(self, raw: bytes) -> None:
+        self._take_pose(raw)
+        self._flush()
+        self._flush_commands()
+
+    def _take_pose(self, raw: bytes) -> None:
         stamp, q = pose_from_raw(raw)
         self._both.platform_yaw(stamp, yaw_from_quaternion(*q))
+
+    def _on_batch(self, raw: bytes) -> None:
+        """A RecordedBatch: each message as if it had come on its own topic, then one flush."""
+        parts = batch_parts(raw)
+        if parts is None:
+            self.batches_rejected += 1
+            self.get_logger().warning(f"bridge: a {bags.REPLAY} message that is not a RecordedBatch "
+                                      f"({self.batches_rejected} so far), dropped", throttle_duration_sec=1.0)
+            return
+        for topic, part in parts:
+            handler = self._handlers.get(topic)
+            if handler is not None:
+                handler(part)
         self._flush()
         self._flush_commands()
 

@@ -4,6 +4,11 @@ The bag's CDR bytes are published as they are (rosbags and rclpy share the forma
 the player keeps at most `window` samples ahead of the slowest agent, pacing on the `sample`
 field of the estimates; live it keeps the bag's clock times `rate`. The estimates go to disk
 as they arrive and the latencies into histograms: memory stays flat in the bag's length.
+
+While something subscribes to /rospo/replay (rospo's bridge with source:=replay, as `play`
+starts it), the messages of one moment go out together there, as one RecordedBatch, and each
+bag topic on its own only while something subscribes to it: one delivery per sample instead of
+one per topic (n + 2 for the bridge), the CPU a graph of 4 robots at 500 Hz was short of.
 """
 import importlib
 import sys
@@ -14,13 +19,14 @@ import rclpy
 from rclpy.node import Node
 from rosbags.rosbag2 import Reader
 
-from rospo_msgs.msg import LoadEstimate
+from rospo_msgs.msg import LoadEstimate, RecordedBatch
 
 from rospo_estimator.histogram import LogHistogram
 from rospo_estimator.io import bags
 from rospo_estimator.nodes import qos
 from rospo_estimator.nodes.convert import estimate_from_raw, estimate_head_from_raw
 from rospo_estimator.nodes.util import fast_executor, middleware_defaults
+from rospo_estimator.nodes.wire import batch_bytes
 
 GIVE_UP_S = 20.0   # lockstep: no agent progressed for this long, something is broken
 
@@ -31,6 +37,8 @@ def message_class(msgtype: str):
 
 
 _SENT_KEPT_S = 60.0   # a sample's publishing time is kept this long for its estimates' latency
+BATCH_WINDOW_S = 0.001  # live: messages due within this of a batch's first go out with it
+_WATCH_S = 0.2          # how often the subscribers of the batch and of each bag topic are counted
 
 
 @dataclass
@@ -90,6 +98,12 @@ class Player(Node):
             self.topics = {c.topic: c.msgtype for c in reader.connections}
             self.total = sum(c.msgcount for c in reader.connections if c.topic == grid_topic)
         self.pubs = {t: self.create_publisher(message_class(m), t, qos.publisher_qos(mode)) for t, m in self.topics.items()}
+        self._batch_pub = self.create_publisher(RecordedBatch, bags.REPLAY, qos.publisher_qos(mode))
+        self._batching = False
+        self._wanted = set(self.topics)              # bag topics published on their own
+        self._watched_at = -1.0
+        self._pending: list = []                     # (topic, raw) of the batch being gathered
+        self._pending_due = 0.0
         for a in self.agents:
             self.create_subscription(LoadEstimate, f"/agent_{a}/estimate", lambda raw, a=a: self._on_estimate(a, raw),
                                      qos.estimate_qos(), raw=True)
@@ -162,37 +176,71 @@ class Player(Node):
         st = self.stats
         start = self._progress_at = time.monotonic()
         self._heard_at_progress = sum(self.received.values())
+        self._watch()
         bag_t0 = None
         with Reader(self.bag) as reader:
             for conn, bag_time, raw in reader.messages():
                 if self.mode == "live":
                     bag_t0 = bag_time if bag_t0 is None else bag_t0
                     due = start + (bag_time - bag_t0) * 1e-9 / self.rate
+                    if self._pending and due - self._pending_due > BATCH_WINDOW_S:
+                        self._flush(bar)
                     while time.monotonic() < due:
                         self.executor_.spin_once(timeout_sec=min(0.005, max(0.0, due - time.monotonic())))
+                    if not self._pending:
+                        self._pending_due = due
                 elif conn.topic == self.grid_topic:
+                    self._flush(bar)
                     self._wait_until(lambda: min(self.handled.values()) >= st.samples_sent - self.window,
                                      stall_timeout, dead)
-                self.pubs[conn.topic].publish(bytes(raw))
-                if conn.topic == self.grid_topic:
-                    now = time.monotonic()
-                    self._sent_at[_stamp_of(raw)] = now
-                    if st.first_sent_stamp is None:
-                        st.first_sent_stamp = _stamp_of(raw)
-                    st.samples_sent += 1
-                    if st.samples_sent % 1000 == 0:
-                        self._sent_at = {s: t for s, t in self._sent_at.items() if now - t < _SENT_KEPT_S}
-                    if bar:
-                        bar.update(min(self.handled.values()))
-                    # Estimates in once per sample, not once per message: at 500 Hz the bag has
-                    # 5 500 messages a second, and a spin costs about as much as a publish.
-                    self.executor_.spin_once(timeout_sec=0.0)
+                self._pending.append((conn.topic, bytes(raw)))
+                if not self._batching:
+                    self._flush(bar)
+        self._flush(bar)
         drain = stall_timeout if self.mode == "lockstep" else 1.0
         self._wait_until(lambda: min(self.handled.values()) >= st.samples_sent, drain, dead, count_stall=False)
         st.wall_s = time.monotonic() - start
         if bar:
             bar.update(min(self.handled.values()), final=True)
         return st
+
+    def _watch(self) -> None:
+        """Batch while something takes the batches; each bag topic on its own while something
+        takes it (everything on its own when nothing takes batches, as before they existed)."""
+        self._watched_at = time.monotonic()
+        self._batching = self._batch_pub.get_subscription_count() > 0
+        self._wanted = ({t for t, pub in self.pubs.items() if pub.get_subscription_count() > 0}
+                        if self._batching else set(self.topics))
+
+    def _flush(self, bar) -> None:
+        """The gathered messages out: as one batch and on their own topics where wanted; then the
+        grid samples among them counted as sent."""
+        if not self._pending:
+            return
+        pending, self._pending = self._pending, []
+        if self._batching:
+            self._batch_pub.publish(batch_bytes([t for t, _ in pending], [raw for _, raw in pending]))
+        for topic, raw in pending:
+            if topic in self._wanted:
+                self.pubs[topic].publish(raw)
+        st = self.stats
+        for topic, raw in pending:
+            if topic != self.grid_topic:
+                continue
+            now = time.monotonic()
+            self._sent_at[_stamp_of(raw)] = now
+            if st.first_sent_stamp is None:
+                st.first_sent_stamp = _stamp_of(raw)
+            st.samples_sent += 1
+            if st.samples_sent % 1000 == 0:
+                self._sent_at = {s: t for s, t in self._sent_at.items() if now - t < _SENT_KEPT_S}
+            if bar:
+                bar.update(min(self.handled.values()))
+            # Estimates in once per sample, not once per message: at 500 Hz the bag has
+            # 5 500 messages a second, and a spin costs about as much as a publish.
+            self.executor_.spin_once(timeout_sec=0.0)
+        if time.monotonic() - self._watched_at > _WATCH_S:
+            self._watch()
 
     def _wait_until(self, condition, stall_timeout: float, dead, count_stall: bool = True) -> None:
         """Spin until condition(). After stall_timeout without progress go on (a rejected last

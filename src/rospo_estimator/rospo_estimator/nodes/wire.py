@@ -322,3 +322,52 @@ LOAD_ESTIMATE = Layout(*HEADER, "I", "d", "d", "3d", "3d", "d", "3d", "Q", "I", 
                        "2d", "2d", "d", "I", "I", "I", "I", "I", "d", "I")
 # Its first fields, up to `sample`: all a recorder needs to pace and time a run.
 LOAD_ESTIMATE_HEAD = Layout(*HEADER, "I", "d", "d", "3d", "3d", "d", "3d", "Q")
+
+
+# -- rospo_msgs/RecordedBatch: string[] topics, uint32[] ends, uint8[] data ----------------------
+def batch_bytes(topics, parts) -> bytes:
+    """CDR of a RecordedBatch carrying `parts` (each a message's CDR bytes) of `topics`."""
+    out = [_LITTLE, struct.pack("<I", len(topics))]
+    pos = 4
+    for topic in topics:
+        text = topic.encode() + b"\x00"
+        pad = -pos % 4
+        out.append(b"\x00" * pad + struct.pack("<I", len(text)) + text)
+        pos += pad + 4 + len(text)
+    ends, end = [], 0
+    for part in parts:
+        end += len(part)
+        ends.append(end)
+    pad = -pos % 4
+    out.append(b"\x00" * pad + struct.pack(f"<I{len(ends)}I", len(ends), *ends) + struct.pack("<I", end))
+    out.extend(parts)
+    return b"".join(out)
+
+
+def batch_parts(raw) -> list | None:
+    """[(topic, message CDR bytes)] of a RecordedBatch, or None if raw is not little-endian CDR
+    of one (or its counts disagree)."""
+    if bytes(raw[:4]) != _LITTLE:
+        return None
+    data = memoryview(raw)[4:]
+    try:
+        (count,) = struct.unpack_from("<I", data, 0)
+        pos, topics = 4, []
+        for _ in range(count):
+            pos += -pos % 4
+            (length,) = struct.unpack_from("<I", data, pos)
+            topics.append(bytes(data[pos + 4:pos + 3 + length]).decode() if length else "")
+            pos += 4 + length
+        pos += -pos % 4
+        (n_ends,) = struct.unpack_from("<I", data, pos)
+        ends = struct.unpack_from(f"<{n_ends}I", data, pos + 4)
+        pos += 4 + 4 * n_ends
+        (size,) = struct.unpack_from("<I", data, pos)
+        pos += 4
+    except (struct.error, UnicodeDecodeError):
+        return None
+    if n_ends != count or size != len(data) - pos or (ends and ends[-1] != size) or any(
+            b < a for a, b in zip((0,) + ends, ends)):
+        return None
+    blob = bytes(data[pos:])
+    return [(topic, blob[a:b]) for topic, a, b in zip(topics, (0,) + ends[:-1], ends)]
