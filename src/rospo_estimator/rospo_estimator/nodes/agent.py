@@ -229,7 +229,7 @@ class AgentNode(Node):
         self._inbox.setdefault(j, {})
         self._received.setdefault(j, [])
         self.create_subscription(Exchange, f"/agent_{j}/exchange",
-                                 lambda raw, j=j: self._on_exchange(j, raw), self._in_qos, raw=True)
+                                 lambda raw, j=j: self._on_exchange(j, raw), qos.exchange_qos(self.mode), raw=True)
 
     def _on_join(self, msg: Join) -> None:
         """A robot that lists this one as a neighbour and that this one does not list: listen to

@@ -73,7 +73,7 @@ class BridgeNode(Node):
                           for i, turret in enumerate(p.turrets)}
         self._handlers[bags.JOINT_STATES] = lambda raw: self.core.joint_state(*joint_state_from_raw(raw))
         self._handlers[bags.PLATFORM_POSE] = self._take_pose
-        self.batches_rejected = 0
+        self.batches_taken = self.batches_rejected = 0
         if source == "replay":
             self.create_subscription(RecordedBatch, bags.REPLAY, self._on_batch, in_qos, raw=True)
         else:
@@ -123,6 +123,7 @@ class BridgeNode(Node):
             self.get_logger().warning(f"bridge: a {bags.REPLAY} message that is not a RecordedBatch "
                                       f"({self.batches_rejected} so far), dropped", throttle_duration_sec=1.0)
             return
+        self.batches_taken += 1
         for topic, part in parts:
             handler = self._handlers.get(topic)
             if handler is not None:
@@ -179,7 +180,9 @@ class BridgeNode(Node):
         a = self.commands.actuators
         back = (f", {self.commands.sent} joint commands ({a.saturated} of {a.commands} turret commands limited, "
                 f"{self.commands.rejected} non-finite rejected)" if self.commands.sent or self.commands.rejected else "")
-        self.get_logger().info(f"bridge: {self.published} samples published{back}")
+        batches = (f" from {self.batches_taken} batches on {bags.REPLAY}" + (f" ({self.batches_rejected} refused)"
+                   if self.batches_rejected else "")) if self.batches_taken or self.batches_rejected else ""
+        self.get_logger().info(f"bridge: {self.published} samples published{batches}{back}")
         if self.mavlink is not None:
             self.mavlink.close()
 

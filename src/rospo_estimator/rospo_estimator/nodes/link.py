@@ -69,7 +69,7 @@ class LinkNode(Node):
                      for a in agents}
         for a in agents:
             self.create_subscription(Exchange, f"/agent_{a}/exchange", lambda raw, a=a: self._on(a, raw),
-                                     qos.input_qos("live"), raw=True)
+                                     qos.exchange_qos("live"), raw=True)
         # Release what is due at 1 ms steps (a timer per message would cost more than the messages).
         self.create_timer(0.001, self._release)
         self.get_logger().info(f"link: agents {agents}, delay {1e3 * delay:g} ms + up to {1e3 * jitter:g} ms, "
