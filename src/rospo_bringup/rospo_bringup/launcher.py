@@ -53,19 +53,20 @@ def node_specs(graph, platform_file, mode: str, sample_time: float, params_file=
 def resolve_parameters(specs, params_file, overrides: dict, directory) -> None:
     """Each agent spec's parameters as its node is to read them, written to one file per node
     (directory/<name>.yaml) and passed alone: the params file's sections that match the node
-    (rospo_estimator.io.params.node_parameters, as `offline` reads them), then the launcher's
+    (rospo_estimator.io.params.ParamsFile, as `offline` reads them), then the launcher's
     own (agent_id, neighbors, num_agents, mode, sample_time: from the graph and the data), then
     `overrides` (--param). Passed as `-p` beside the file, the command line lost to the file:
     rcl files -p values under the /** section, which the file's /** then updates (rclpy 7.1.6)."""
     import yaml
 
-    from rospo_estimator.io.params import node_parameters
+    from rospo_estimator.io.params import ParamsFile
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
+    given = ParamsFile(params_file) if params_file else None
     for spec in specs:
         if not spec.name.startswith("agent_"):
             continue
-        merged = node_parameters(params_file, f"/{spec.name}") if params_file else {}
+        merged = given.parameters_for(f"/{spec.name}") if given else {}
         merged.update(spec.parameters)
         merged.update(overrides)
         path = directory / f"{spec.name}.yaml"

@@ -65,14 +65,16 @@ def experiment_timing(bag, platform):
         _fail(str(exc))
 
 
-def estimator_params(args, num_agents: int, sample_time: float, agent: int | None = None):
+def estimator_params(args, num_agents: int, sample_time: float, agent: int | None = None, params_file=None):
     """The estimator's parameters: the params file's sections for every node (or, given
-    `agent`, those its node /agent_<agent> reads, its own too), then --param on top."""
+    `agent`, those its node /agent_<agent> reads, its own too), then --param on top.
+    params_file: args.params read already (a ParamsFile), to read it once for many agents."""
     from rospo_estimator.core.params import EstimatorParams
     from rospo_estimator.io.params import params_file_overrides, parse_overrides
     try:
         node = "/**" if agent is None else f"/agent_{agent}"
-        overrides = params_file_overrides(args.params, node) if args.params else {}
+        source = params_file if params_file is not None else args.params
+        overrides = params_file_overrides(source, node) if source else {}
         overrides.update(parse_overrides(args.param))
         return EstimatorParams(num_agents=num_agents, sample_time=sample_time, **overrides)
     except (ValueError, TypeError, OSError) as exc:
@@ -84,9 +86,13 @@ def agent_params(args, agents, sample_time: float) -> dict:
     params file's section for that agent's node."""
     import sys
 
-    from rospo_estimator.io.params import undeclared_in_agent_sections
-    team = estimator_params(args, len(agents), sample_time)
-    own = {a: estimator_params(args, len(agents), sample_time, a) for a in agents}
-    for line in undeclared_in_agent_sections(args.params, agents) if args.params else ():
+    from rospo_estimator.io.params import ParamsFile, undeclared_in_agent_sections
+    try:
+        params_file = ParamsFile(args.params) if args.params else None
+    except (ValueError, OSError) as exc:
+        _fail(str(exc))
+    team = estimator_params(args, len(agents), sample_time, params_file=params_file)
+    own = {a: estimator_params(args, len(agents), sample_time, a, params_file) for a in agents}
+    for line in undeclared_in_agent_sections(params_file, agents) if params_file else ():
         print(f"rospo: warning: {line}", file=sys.stderr)
     return {a: p for a, p in own.items() if p != team}

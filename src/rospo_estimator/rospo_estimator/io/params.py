@@ -34,12 +34,13 @@ def parse_overrides(pairs) -> dict:
     return out
 
 
-def params_file_overrides(path, node: str = "/**") -> dict:
-    """The estimator fields a ROS 2 params file gives the node `node` (node_parameters; the
-    default, the sections meant for every node).
+def params_file_overrides(source, node: str = "/**") -> dict:
+    """The estimator fields a ROS 2 params file (a path, or a ParamsFile read already) gives the
+    node `node` (ParamsFile.parameters_for; the default, the sections meant for every node).
 
     num_agents and sample_time are left out: they come from the graph and from the data."""
-    return {name: coerce(name, value) for name, value in node_parameters(path, node).items()
+    given = ParamsFile.of(source).parameters_for(node)
+    return {name: coerce(name, value) for name, value in given.items()
             if name in EstimatorParams.names() and name not in ("num_agents", "sample_time")}
 
 
@@ -55,44 +56,61 @@ def agent_node_parameters() -> frozenset:
                       *AGENT_NODE_EXTRA))
 
 
-def undeclared_in_agent_sections(path, agents) -> list[str]:
+def undeclared_in_agent_sections(source, agents) -> list[str]:
     """One line per parameter that a section meant for one agent's node (no wildcard in its
     name) sets and the agent node does not declare: rclpy ignores those without a word, so a
     misspelt name there would change nothing, silently."""
     known = agent_node_parameters()
+    params_file = ParamsFile.of(source)
     lines = []
-    for name, params in _sections(yaml.safe_load(open(path)) or {}, ""):
+    for name, params in params_file.sections:
         if "*" in name or not any(_matches(name, f"/agent_{a}") for a in agents):
             continue
         for key in params:
             if key not in known:
-                lines.append(f"{path}: {name} sets {key!r}, which the agent node does not declare (ignored)")
+                lines.append(f"{params_file.path}: {name} sets {key!r}, which the agent node does not declare (ignored)")
     return lines
 
 
+class ParamsFile:
+    """A ROS 2 params file, read and checked once: its ros__parameters sections in file order,
+    each as (node name, flat parameters)."""
+
+    def __init__(self, path):
+        self.path = path
+        try:
+            data = yaml.safe_load(open(path))
+        except yaml.YAMLError as exc:
+            raise ValueError(f"{path}: not YAML ({str(exc).splitlines()[0]})") from None
+        if data is not None and not isinstance(data, dict):
+            raise ValueError(f"{path}: a params file maps node names to ros__parameters")
+        self.sections = list(_sections(data or {}, ""))
+        for name, _ in self.sections:
+            bad = [part for part in name.split("/")[1:] if part not in ("*", "**") and not re.fullmatch(r"\w+", part)]
+            if bad:     # as rcl refuses it
+                raise ValueError(f"{path}: node name {name!r}: a name is letters, digits and '_', or * or **")
+
+    @classmethod
+    def of(cls, source) -> "ParamsFile":
+        return source if isinstance(source, cls) else cls(source)
+
+    def parameters_for(self, node: str) -> dict:
+        """The parameters this file gives the node of fully qualified name `node` (/agent_3),
+        as rcl resolves them: every section whose name matches it (its own name, with or
+        without the leading slash, nested namespaces, the wildcards * for one name and ** for
+        any), in the order the file lists them, a later section's value winning (rclpy 7.1.6
+        does so: `agent_3` then `/**` gives agent_3 the wildcard's value). `node` "/**": only
+        the sections meant for every node (/**, /*: rospo's nodes have no namespace)."""
+        out: dict = {}
+        for name, params in self.sections:
+            if all(part in ("*", "**") for part in name.split("/")[1:]) or (node != "/**" and _matches(name, node)):
+                out.update(params)
+        return out
+
+
 def node_parameters(path, node: str) -> dict:
-    """The parameters a ROS 2 params file gives the node of fully qualified name `node`
-    (/agent_3), as rcl resolves them: every section whose name matches it (its own name, with
-    or without the leading slash, nested namespaces, the wildcards * for one name and ** for
-    any), in the order the file lists them, a later section's value winning (rclpy 7.1.6 does
-    so: `agent_3` then `/**` gives agent_3 the wildcard's value). `node` "/**": only the
-    sections meant for every node (/**, /*: rospo's nodes have no namespace)."""
-    try:
-        data = yaml.safe_load(open(path))
-    except yaml.YAMLError as exc:
-        raise ValueError(f"{path}: not YAML ({str(exc).splitlines()[0]})") from None
-    if data is None:
-        return {}
-    if not isinstance(data, dict):
-        raise ValueError(f"{path}: a params file maps node names to ros__parameters")
-    out: dict = {}
-    for name, params in _sections(data, ""):
-        bad = [part for part in name.split("/")[1:] if part not in ("*", "**") and not re.fullmatch(r"\w+", part)]
-        if bad:     # as rcl refuses it
-            raise ValueError(f"{path}: node name {name!r}: a name is letters, digits and '_', or * or **")
-        if all(part in ("*", "**") for part in name.split("/")[1:]) or (node != "/**" and _matches(name, node)):
-            out.update(params)
-    return out
+    """ParamsFile(path).parameters_for(node)."""
+    return ParamsFile(path).parameters_for(node)
 
 
 def _sections(data: dict, prefix: str):
