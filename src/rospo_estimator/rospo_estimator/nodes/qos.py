@@ -12,7 +12,8 @@ live: inputs and exchange are sensor-like: BEST_EFFORT. A late sample is worth l
   and 10 deep (20 ms at 500 Hz) lost what came meanwhile. With 4 robots at 500 Hz, 10 deep,
   the bridge took 19 839-19 842 of 20 001 batches and the agents estimated 97.4-98.9 % of the
   samples (three 40 s runs); 50 deep, every batch, and 99.9-100 % (five 40 s runs, the exchange
-  10 or 50 deep), 99.2-99.9 % in a 60 s one. The exchange stays
+  10 or 50 deep), 99.2-100 % in three 60 s ones of four (in the fourth the machine held the
+  graph longer than 100 ms: 93.4-97.7 %). The exchange stays
   EXCHANGE_DEPTH deep: a neighbour working off a backlog sends a burst, and in running-sum form
   the newest messages carry what the older ones did (exchanges 50 deep too: no clearer
   figures, and more deliveries of stale messages). (With a release before stage 5 paired
