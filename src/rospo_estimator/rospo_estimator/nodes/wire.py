@@ -11,6 +11,7 @@ aligned to its own size (8 at most) counted from the end of that header; a seque
 count, then its elements (aligned only when there are any). Only little-endian bytes are read
 here; `decode` returns None for anything else, and the caller falls back to rclpy.
 """
+import itertools
 import struct
 
 _LITTLE = b"\x00\x01\x00\x00"
@@ -18,9 +19,10 @@ _SIZE = {"I": 4, "i": 4, "Q": 8, "q": 8, "d": 8}
 
 # Kinds: a struct code ("I", "i", "Q", "q", "d"), "2d" ... "9d" for fixed arrays of float64,
 # "time" for a builtin_interfaces/Time (int32 sec, uint32 nanosec, as integer ns), "string",
-# and "I[]" / "d[]" / "string[]" for sequences (returned as tuples).
+# "I[]" / "d[]" / "string[]" for sequences (returned as tuples), and "bytes" for a uint8[]
+# (returned as bytes).
 _NS = 1_000_000_000
-_VARIABLE = ("string", "I[]", "d[]", "string[]")
+_VARIABLE = ("string", "I[]", "d[]", "string[]", "bytes")
 
 
 def _codes(kind: str) -> str:
@@ -97,8 +99,9 @@ class Layout:
         self._structs: dict[tuple[int, int], struct.Struct] = {}
         # The whole message as one struct, per shape (the lengths of its variable fields): a
         # robot's messages keep one shape for a run, and one pack or unpack of all fields took
-        # half the time of one per run of fields. Not for string[] (JointState's names).
-        self._flat = "string[]" not in kinds
+        # half the time of one per run of fields. Not for string[] (JointState's names), nor
+        # for bytes (a batch's data, of a new length every time).
+        self._flat = "string[]" not in kinds and "bytes" not in kinds
         self._whole: dict[tuple[int, ...], _Whole] = {}
         self._by_size: dict[int, _Whole] = {}       # the shape last read at each size
 
@@ -128,13 +131,14 @@ class Layout:
             found = self._structs[key] = struct.Struct(fmt)
         return found
 
-    def decode(self, buf) -> list | None:
-        """The field values in order, or None if buf is not little-endian CDR of this layout."""
+    def decode(self, buf, exact: bool = False) -> list | None:
+        """The field values in order, or None if buf is not little-endian CDR of this layout
+        (exact: nor when bytes are left after its last field)."""
         if bytes(buf[:4]) != _LITTLE:
             return None
         if self._flat:
             known = self._by_size.get(len(buf))
-            if known is not None:
+            if known is not None and not (exact and len(buf) - 4 != known.size):
                 try:
                     out = self._decode_whole(known, buf)
                 except (struct.error, UnicodeDecodeError, IndexError):
@@ -142,8 +146,10 @@ class Layout:
                 if out is not None:
                     return out
         try:
-            out = self._decode(memoryview(buf)[4:])
+            out, end = self._decode(memoryview(buf)[4:])
         except (struct.error, UnicodeDecodeError, IndexError):
+            return None
+        if exact and end != len(buf) - 4:
             return None
         if self._flat:
             self._by_size[len(buf)] = self._whole_struct(self._shape(out))
@@ -192,7 +198,8 @@ class Layout:
                 append(flat[i][:-1].decode() if j else "")
         return out
 
-    def _decode(self, data) -> list:
+    def _decode(self, data) -> tuple[list, int]:
+        """The field values, and the data offset after the last."""
         out, pos = [], 0
         for index, (run, variable) in enumerate(self._segments):
             s = self._struct(index, pos)
@@ -215,6 +222,11 @@ class Layout:
                     texts.append(bytes(data[pos + 4:pos + 3 + length]).decode() if length else "")
                     pos += 4 + length
                 out.append(tuple(texts))
+            elif variable == "bytes":
+                if pos + count > len(data):
+                    raise IndexError("uint8[] beyond the buffer")
+                out.append(bytes(data[pos:pos + count]))
+                pos += count
             else:
                 code = variable[0]
                 if count:
@@ -224,7 +236,7 @@ class Layout:
                     pos += size * count
                 else:
                     out.append(())
-        return out
+        return out, pos
 
     @staticmethod
     def _collect(run, values, out) -> None:
@@ -297,6 +309,9 @@ class Layout:
                     inner = -pos % 4
                     parts.append(b"\x00" * inner + struct.pack("<I", len(text)) + text)
                     pos += inner + 4 + len(text)
+            elif variable == "bytes":
+                parts.append(b"\x00" * pad + struct.pack("<I", len(value)) + value)
+                pos += pad + 4 + len(value)
             else:
                 count, code = len(value), variable[0]
                 head = b"\x00" * pad + struct.pack("<I", count)
@@ -324,50 +339,23 @@ LOAD_ESTIMATE = Layout(*HEADER, "I", "d", "d", "3d", "3d", "d", "3d", "Q", "I", 
 LOAD_ESTIMATE_HEAD = Layout(*HEADER, "I", "d", "d", "3d", "3d", "d", "3d", "Q")
 
 
-# -- rospo_msgs/RecordedBatch: string[] topics, uint32[] ends, uint8[] data ----------------------
+# rospo_msgs/RecordedBatch: string[] topics, uint32[] ends, uint8[] data
+RECORDED_BATCH = Layout("string[]", "I[]", "bytes")
+
+
 def batch_bytes(topics, parts) -> bytes:
     """CDR of a RecordedBatch carrying `parts` (each a message's CDR bytes) of `topics`."""
-    out = [_LITTLE, struct.pack("<I", len(topics))]
-    pos = 4
-    for topic in topics:
-        text = topic.encode() + b"\x00"
-        pad = -pos % 4
-        out.append(b"\x00" * pad + struct.pack("<I", len(text)) + text)
-        pos += pad + 4 + len(text)
-    ends, end = [], 0
-    for part in parts:
-        end += len(part)
-        ends.append(end)
-    pad = -pos % 4
-    out.append(b"\x00" * pad + struct.pack(f"<I{len(ends)}I", len(ends), *ends) + struct.pack("<I", end))
-    out.extend(parts)
-    return b"".join(out)
+    return RECORDED_BATCH.encode((topics, list(itertools.accumulate(map(len, parts))), b"".join(parts)))
 
 
 def batch_parts(raw) -> list | None:
     """[(topic, message CDR bytes)] of a RecordedBatch, or None if raw is not little-endian CDR
     of one (or its counts disagree)."""
-    if bytes(raw[:4]) != _LITTLE:
+    values = RECORDED_BATCH.decode(raw, exact=True)
+    if values is None:
         return None
-    data = memoryview(raw)[4:]
-    try:
-        (count,) = struct.unpack_from("<I", data, 0)
-        pos, topics = 4, []
-        for _ in range(count):
-            pos += -pos % 4
-            (length,) = struct.unpack_from("<I", data, pos)
-            topics.append(bytes(data[pos + 4:pos + 3 + length]).decode() if length else "")
-            pos += 4 + length
-        pos += -pos % 4
-        (n_ends,) = struct.unpack_from("<I", data, pos)
-        ends = struct.unpack_from(f"<{n_ends}I", data, pos + 4)
-        pos += 4 + 4 * n_ends
-        (size,) = struct.unpack_from("<I", data, pos)
-        pos += 4
-    except (struct.error, UnicodeDecodeError):
-        return None
-    if n_ends != count or size != len(data) - pos or (ends and ends[-1] != size) or any(
+    topics, ends, blob = values
+    if len(ends) != len(topics) or (ends and ends[-1] != len(blob)) or any(
             b < a for a, b in zip((0,) + ends, ends)):
         return None
-    blob = bytes(data[pos:])
     return [(topic, blob[a:b]) for topic, a, b in zip(topics, (0,) + ends[:-1], ends)]
