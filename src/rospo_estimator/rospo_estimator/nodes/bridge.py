@@ -77,11 +77,10 @@ class BridgeNode(Node):
         if source == "replay":
             self.create_subscription(RecordedBatch, bags.REPLAY, self._on_batch, in_qos, raw=True)
         else:
-            for i, turret in enumerate(p.turrets):
-                self.create_subscription(TwistStamped, bags.turret_twist(turret),
-                                         lambda raw, i=i: self._on_twist(i, raw), in_qos, raw=True)
+            for turret in p.turrets:
+                self._subscribe(TwistStamped, bags.turret_twist(turret), in_qos)
         if source == "topics":
-            self.create_subscription(JointState, bags.JOINT_STATES, self._on_joints, in_qos, raw=True)
+            self._subscribe(JointState, bags.JOINT_STATES, in_qos)
             self.create_subscription(PoseStamped, bags.PLATFORM_POSE, self._on_pose, in_qos, raw=True)
         elif source == "mavlink":
             from rospo_estimator.io.mavlink import MavlinkSource
@@ -102,8 +101,11 @@ class BridgeNode(Node):
         self.published = 0
         self.get_logger().info(f"bridge: {n} turrets of '{p.name}', source {source}, mode {self.mode}")
 
-    def _on_joints(self, raw: bytes) -> None:
-        self.core.joint_state(*joint_state_from_raw(raw))
+    def _subscribe(self, kind, topic: str, qos_profile) -> None:
+        self.create_subscription(kind, topic, lambda raw: self._on_topic(topic, raw), qos_profile, raw=True)
+
+    def _on_topic(self, topic: str, raw: bytes) -> None:
+        self._handlers[topic](raw)
         self._flush()
 
     def _on_pose(self, raw: bytes) -> None:
@@ -145,10 +147,6 @@ class BridgeNode(Node):
             self._error_pub.publish(err)
             if self.mavlink is not None:
                 self.mavlink.send_commands(joints)
-
-    def _on_twist(self, index: int, raw: bytes) -> None:
-        self.core.turret_twist(index, *twist_from_raw(raw))
-        self._flush()
 
     def _poll_mavlink(self) -> None:
         if self.mavlink.poll(self._both):
