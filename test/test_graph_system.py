@@ -371,6 +371,68 @@ def test_lockstep_survives_a_stalled_player_to_the_last_bit(tmp_path):
             assert repr(dataclasses.astuple(ours)) == repr(dataclasses.astuple(theirs))
 
 
+LATE_READER = r'''
+import sys, time, rclpy
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+rclpy.init()
+node = rclpy.create_node("late_reader")
+stamps = set()
+qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=5000, reliability=ReliabilityPolicy.RELIABLE,
+                 durability=DurabilityPolicy.TRANSIENT_LOCAL)
+node.create_subscription(JointState, "/rospo/joint_states",
+                         lambda m: stamps.add(m.header.stamp.sec * 10**9 + m.header.stamp.nanosec), qos)
+print("SUBSCRIBED", flush=True)
+last, seen = time.monotonic(), 0
+while time.monotonic() - last < 4.0:
+    rclpy.spin_once(node, timeout_sec=0.1)
+    if len(stamps) != seen:
+        seen, last = len(stamps), time.monotonic()
+print("GOT", len(stamps), min(stamps) if stamps else -1, flush=True)
+'''
+
+
+def test_a_reader_that_comes_late_gets_the_whole_bag_topic_in_lockstep(tmp_path):
+    """`ros2 topic echo` (or a `source:=topics` bridge) started a few seconds into a lockstep
+    play: the player publishes every bag topic, transient-local, from the first sample, so the
+    late reader gets the history and then the rest, every sample once. (Published only while
+    the player saw a subscriber, such a reader got neither the history nor the first 0.2 s.)"""
+    import subprocess
+    import sys
+    import time
+    from processes import python, wait_for
+    from rospo_estimator.io import bags
+    exp = experiment("rospo_ideal", 20.0)
+    bag, platform, graph = files(exp)
+    stamps = sorted(m.header.stamp.sec * 10**9 + m.header.stamp.nanosec
+                    for _, _, m in bags.read_messages(bag, [bags.JOINT_STATES]))
+    out = tmp_path / "run"
+    proc = subprocess.Popen([sys.executable, "-m", "rospo_estimator.cli", "play", str(bag), "--platform",
+                             str(platform), "--graph", str(graph), "--out", str(out), "--lockstep", "--no-plots"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT)
+    reader = None
+    try:
+        log = out / "logs" / "agent_1.log"
+        wait_for(lambda: proc.poll() is not None or (log.exists() and "inputs from /agent_1/input" in log.read_text()),
+                 120, "the run to start")
+        assert proc.poll() is None, proc.communicate()[1][-3000:]
+        time.sleep(2.0)                     # a few hundred samples in
+        reader = python(LATE_READER, "late-reader")
+        wait_for(lambda: "GOT" in reader.output() or not reader.alive(), 300, "the late reader to finish")
+        _, stderr = proc.communicate(timeout=300)
+    finally:
+        for p in (proc,):
+            if p.poll() is None:
+                p.kill()
+        if reader is not None:
+            reader.stop()
+    assert proc.returncode == 0, stderr[-3000:]
+    got = [line.split() for line in reader.output().splitlines() if line.startswith("GOT")]
+    assert got, reader.output()[-2000:]
+    count, first = int(got[0][1]), int(got[0][2])
+    assert (count, first) == (len(stamps), stamps[0]), (count, first, len(stamps))
+
+
 BRIDGE_TWIN = r'''
 import time, rclpy
 from geometry_msgs.msg import WrenchStamped
