@@ -16,6 +16,7 @@ import time
 from dataclasses import dataclass, field
 
 import rclpy
+from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.node import Node
 from rosbags.rosbag2 import Reader
 
@@ -38,7 +39,7 @@ def message_class(msgtype: str):
 
 _SENT_KEPT_S = 60.0   # a sample's publishing time is kept this long for its estimates' latency
 BATCH_WINDOW_S = 0.001  # live: messages due within this of a batch's first go out with it
-_WATCH_S = 0.2          # how often the batch's subscribers are counted
+_WATCH_S = 0.2          # how often the subscribers of the batch and of each bag topic are counted
 
 
 @dataclass
@@ -97,9 +98,14 @@ class Player(Node):
         with Reader(bag) as reader:
             self.topics = {c.topic: c.msgtype for c in reader.connections}
             self.total = sum(c.msgcount for c in reader.connections if c.topic == grid_topic)
-        self.pubs = {t: self.create_publisher(message_class(m), t, qos.publisher_qos(mode)) for t, m in self.topics.items()}
-        self._batch_pub = self.create_publisher(RecordedBatch, bags.REPLAY, qos.publisher_qos(mode))
+        # A reader that matches any of them has the subscribers counted again at the next flush.
+        matched = PublisherEventCallbacks(matched=self._on_matched)
+        self.pubs = {t: self.create_publisher(message_class(m), t, qos.publisher_qos(mode), event_callbacks=matched)
+                     for t, m in self.topics.items()}
+        self._batch_pub = self.create_publisher(RecordedBatch, bags.REPLAY, qos.publisher_qos(mode),
+                                                event_callbacks=matched)
         self._batching = False
+        self._wanted = set(self.topics)              # bag topics published on their own
         self._watched_at = -1.0
         self._pending: list = []                     # (topic, raw) of the batch being gathered
         self._pending_due = 0.0
@@ -203,25 +209,32 @@ class Player(Node):
             bar.update(min(self.handled.values()), final=True)
         return st
 
+    def _on_matched(self, _info) -> None:
+        self._watched_at = -1.0
+
     def _watch(self) -> None:
-        """Batch while something takes the batches. Each bag topic goes out on its own as well,
-        always: a publish nobody takes costs about 5 us, and a reader that comes late (`ros2
-        topic echo`, a `source:=topics` bridge) then misses nothing, in lockstep not even the
-        transient-local history. (Published only while subscribed, as polled every _WATCH_S, a
-        late reader missed up to that much of its topic and all of the history.)"""
+        """Batch while something takes the batches. Each bag topic goes out on its own as well:
+        in lockstep always, so that a reader that comes late (`ros2 topic echo`, a
+        `source:=topics` bridge) still gets its transient-local history; live while something
+        takes it (a publish nobody takes still costs the player about 10 us, 0.03 of a core for
+        6 robots at 200 Hz), and everything when nothing takes batches. A new reader is counted
+        at the next flush (_on_matched), else every _WATCH_S."""
         self._watched_at = time.monotonic()
         self._batching = self._batch_pub.get_subscription_count() > 0
+        self._wanted = ({t for t, pub in self.pubs.items() if pub.get_subscription_count() > 0}
+                        if self._batching and self.mode == "live" else set(self.topics))
 
     def _flush(self, bar) -> None:
-        """The gathered messages out: as one batch (while batching) and on their own topics; then
-        the grid samples among them counted as sent."""
+        """The gathered messages out: as one batch (while batching) and on their own topics where
+        wanted; then the grid samples among them counted as sent."""
         if not self._pending:
             return
         pending, self._pending = self._pending, []
         if self._batching:
             self._batch_pub.publish(batch_bytes([t for t, _ in pending], [raw for _, raw in pending]))
         for topic, raw in pending:
-            self.pubs[topic].publish(raw)
+            if topic in self._wanted:
+                self.pubs[topic].publish(raw)
         st = self.stats
         for topic, raw in pending:
             if topic != self.grid_topic:
