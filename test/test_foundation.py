@@ -165,6 +165,13 @@ def test_launch_plans_start_what_the_launch_files_promise(tmp_path):
     assert [s.name for s in specs] == ["bridge", "agent_1", "agent_2", "agent_3", "agent_4"]
     assert specs[2].parameters == {"agent_id": 2, "neighbors": [1, 3], "num_agents": 4, "mode": "live",
                                    "sample_time": 0.01}
+    assert "source" not in specs[0].parameters          # the bridge's own default: topics
+    replay = launch_plan.rospo_nodes(str(bringup / "config/rospo_graph.yaml"),
+                                     str(bringup / "config/rospo_platform.yaml"), source="replay")
+    assert replay[0].parameters["source"] == "replay" and replay[1:] == specs[1:]
+    with pytest.raises(launch_plan.LaunchArgumentError, match="source must be topics or replay"):
+        launch_plan.rospo_nodes(str(bringup / "config/rospo_graph.yaml"), str(bringup / "config/rospo_platform.yaml"),
+                                source="mavlink")
     (agent,) = launch_plan.agent_nodes("2", "[1,3]", "4")
     assert agent.name == "agent_2" and agent.parameters["neighbors"] == [1, 3] and agent.parameters["sample_time"] == 0.0
     with pytest.raises(launch_plan.LaunchArgumentError, match="neighbors"):

@@ -2,6 +2,7 @@
 import dataclasses
 import json
 import math
+import re
 import shutil
 
 import numpy as np
@@ -466,6 +467,32 @@ def test_play_refuses_to_start_a_second_bridge(tmp_path):
                   "--use-running-bridge", "--bridge-check", "1")
     assert alone.returncode != 0 and "no node publishes /agent_<i>/force" in alone.stderr, alone.stderr
 
+
+def test_play_into_a_running_replay_bridge_batches_and_equals_the_in_process_network(tmp_path):
+    """rospo.launch.py's nodes with source:=replay (launch_plan.rospo_nodes, lockstep), and
+    `play --use-running-bridge --external-agents 1,2,3,4`, as the README says: the player finds
+    the bridge taking /rospo/replay, sends the bag batched, and the estimates equal the
+    in-process network's to the last bit."""
+    from rospo_bringup.launch_plan import rospo_nodes
+    from rospo_bringup.launcher import Launched
+    exp = experiment("rospo_ideal", 3.0)
+    bag, platform, graph = files(exp)
+    specs = rospo_nodes(str(graph), str(platform), mode="lockstep", sample_time="0.01", source="replay")
+    assert specs[0].parameters["source"] == "replay"
+    nodes = Launched(specs, tmp_path / "launched")
+    try:
+        run = rospo("play", bag, "--platform", platform, "--graph", graph, "--out", tmp_path / "run", "--lockstep",
+                    "--use-running-bridge", "--external-agents", "1,2,3,4", "--bridge-check", "30", "--no-plots")
+    finally:
+        nodes.stop()
+    assert run.returncode == 0, run.stderr[-3000:]
+    bridge_log = (tmp_path / "launched" / "bridge.log").read_text()
+    assert re.search(r"301 samples published from 30\d batches on /rospo/replay", bridge_log), bridge_log[-2000:]
+    played = read_estimates(tmp_path / "run" / "estimates")
+    for agent, rows in offline_estimates(exp).items():
+        assert len(played[agent]) == len(rows) == 301
+        for ours, theirs in zip(played[agent], rows):
+            assert repr(dataclasses.astuple(ours)) == repr(dataclasses.astuple(theirs))
 
 def test_behind_warning_names_the_agents_that_fell_behind():
     from rospo_estimator.cli.ros import behind_warning

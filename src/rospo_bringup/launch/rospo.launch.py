@@ -1,5 +1,6 @@
 """ros2 launch rospo_bringup rospo.launch.py graph_file:=G.yaml platform_file:=P.yaml [mode:=live]
                                              [params_file:=estimator.yaml] [sample_time:=0.01]
+                                             [source:=topics]
 
 The bridge and one agent per node of the graph file, for a full ROS 2 install: the same commands
 scripts/rospo starts here (rospo_bringup.launch_plan.rospo_nodes, which the tests check).

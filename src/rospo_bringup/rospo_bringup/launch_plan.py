@@ -13,6 +13,8 @@ ROSPO_ARGUMENTS = (
     ("mode", "live", "live (each sample as it completes) or lockstep (deterministic, waits for every input)"),
     ("params_file", "", "ROS 2 params file of estimator parameters (defaults: rospo_bringup/config/estimator.yaml)"),
     ("sample_time", "0.01", "input sample time, s"),
+    ("source", "topics", "the bridge's input: topics (the experiment topics, from the robots or a bag player) or "
+                         "replay (one RecordedBatch a sample, as scripts/rospo play --use-running-bridge sends them)"),
 )
 AGENT_ARGUMENTS = (
     ("agent_id", None, "this robot's id in the graph; it drives turret <agent_id>"),
@@ -38,12 +40,18 @@ class LaunchArgumentError(ValueError):
 
 
 def rospo_nodes(graph_file: str, platform_file: str, mode: str = "live", sample_time: str = "0.01",
-                params_file: str = "") -> list[NodeSpec]:
+                params_file: str = "", source: str = "topics") -> list[NodeSpec]:
     """The bridge and one agent per node of the graph file; bad files fail here, in one line."""
     from rospo_estimator.io.files import load_graph, load_platform
+    if source not in ("topics", "replay"):
+        raise LaunchArgumentError(f"source must be topics or replay, got {source!r} (a MAVLink bridge: "
+                                  f"ros2 run rospo_estimator bridge with -p source:=mavlink)")
     load_platform(platform_file)
-    return node_specs(load_graph(graph_file), platform_file, mode, _float("sample_time", sample_time),
-                      params_file or None)
+    specs = node_specs(load_graph(graph_file), platform_file, mode, _float("sample_time", sample_time),
+                       params_file or None)
+    if source != "topics":
+        specs[0].parameters["source"] = source
+    return specs
 
 
 def agent_nodes(agent_id: str, neighbors: str, num_agents: str, mode: str = "live", sample_time: str = "0.0",

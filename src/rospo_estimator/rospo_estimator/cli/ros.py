@@ -146,9 +146,9 @@ def play(bag, platform_path, graph_path, out, lockstep: bool, rate: float, args,
         grid = bags.turret_twist(platform.turrets[0])
         node = player_mod.Player(bag, graph.agents, grid, mode, rate, record_all=record_all,
                                  estimates_path=out / "estimates")
-        if getattr(args, "use_running_bridge", False):      # one on the bag's topics, as rospo.launch.py starts it
-            expected = {t: 1 for t in (bags.JOINT_STATES, bags.PLATFORM_POSE,
-                                       *[bags.turret_twist(t) for t in platform.turrets])}
+        if getattr(args, "use_running_bridge", False):
+            expected = _running_bridge_inputs(node, (bags.JOINT_STATES, bags.PLATFORM_POSE,
+                                                     *[bags.turret_twist(t) for t in platform.turrets]))
         else:
             expected = {bags.REPLAY: 1}
         for a in graph.agents:
@@ -395,6 +395,21 @@ def cmd_echo(args) -> None:
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
+
+
+def _running_bridge_inputs(node, topics, timeout: float = 5.0) -> dict[str, int]:
+    """What a bridge that runs already takes: /rospo/replay (source:=replay, batched) or the
+    bag's topics (source:=topics, as rospo.launch.py starts it by default), as soon as the
+    player's node sees either; after `timeout` the topics, for wait_for_graph to name."""
+    from rospo_estimator.io import bags
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if node.count_subscribers(bags.REPLAY):
+            return {bags.REPLAY: 1}
+        if all(node.count_subscribers(t) for t in topics):
+            break
+        node.spin_for(0.1)
+    return {t: 1 for t in topics}
 
 
 def add_commands(sub, common, params) -> None:
