@@ -403,7 +403,7 @@ def test_a_reader_that_comes_late_gets_the_whole_bag_topic_in_lockstep(tmp_path)
     import time
     from processes import python, wait_for
     from rospo_estimator.io import bags
-    exp = experiment("rospo_ideal", 20.0)
+    exp = experiment("rospo_ideal", 40.0)        # 4001 samples: the play outlasts the reader's start
     bag, platform, graph = files(exp)
     stamps = sorted(m.header.stamp.sec * 10**9 + m.header.stamp.nanosec
                     for _, _, m in bags.read_messages(bag, [bags.JOINT_STATES]))
@@ -417,8 +417,10 @@ def test_a_reader_that_comes_late_gets_the_whole_bag_topic_in_lockstep(tmp_path)
         wait_for(lambda: proc.poll() is not None or (log.exists() and "inputs from /agent_1/input" in log.read_text()),
                  120, "the run to start")
         assert proc.poll() is None, proc.communicate()[1][-3000:]
-        time.sleep(2.0)                     # a few hundred samples in
+        time.sleep(0.5)                     # samples are flowing: whatever reads from now on is late
         reader = python(LATE_READER, "late-reader")
+        wait_for(lambda: "SUBSCRIBED" in reader.output() or not reader.alive(), 120, "the late reader to subscribe")
+        playing = proc.poll() is None
         wait_for(lambda: "GOT" in reader.output() or not reader.alive(), 300, "the late reader to finish")
         _, stderr = proc.communicate(timeout=300)
     finally:
@@ -428,6 +430,7 @@ def test_a_reader_that_comes_late_gets_the_whole_bag_topic_in_lockstep(tmp_path)
         if reader is not None:
             reader.stop()
     assert proc.returncode == 0, stderr[-3000:]
+    assert playing, "the play had ended before the reader subscribed: the test needs a longer bag"
     got = [line.split() for line in reader.output().splitlines() if line.startswith("GOT")]
     assert got, reader.output()[-2000:]
     count, first = int(got[0][1]), int(got[0][2])
