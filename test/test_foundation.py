@@ -103,6 +103,12 @@ def test_rclpy_serialized_exchange_reads_in_rosbags():
     assert back.agent_id == 3 and back.sample == 99 and list(back.edge_ids) == [2, 4]
     assert list(back.flow) == [float(i) / 3 for i in range(27)]
     assert back.edge_z[1] == -0.2 and math.isnan(back.edge_z[2]) and math.isnan(back.omega)
+    # and with the spanning tree's fields (totals "tree"), none of them empty
+    msg.tree_parent, msg.tree_depth, msg.tree_up_count, msg.tree_through = 2, 1, 1, -5
+    msg.tree = [-1e7, 1.5, -2.0, 0.25, 3.0, -3e7, 2.5, -1.0, 0.5, 4.0]
+    back = bags.typestore().deserialize_cdr(serialize_message(msg), "rospo_msgs/msg/Exchange")
+    assert (back.tree_parent, back.tree_depth, back.tree_up_count, back.tree_through) == (2, 1, 1, -5)
+    assert list(back.tree) == msg.tree.tolist()
 
 
 def test_launch_files_and_bringup_configs_are_well_formed():

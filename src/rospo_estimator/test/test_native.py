@@ -31,14 +31,16 @@ def fingerprint() -> str:
     params = EstimatorParams(num_agents=n, sample_time=1 / sc.rate_hz)
     lockstep = NetworkRunner(graph, params)
     live = LiveNetwork(graph, params, seed=3, max_delay=5, loss=0.1, input_loss=0.1)
+    tree = LiveNetwork(graph, params.replace(totals="tree"), seed=3, max_delay=5, loss=0.1, input_loss=0.1)
     end = int(0.6 * len(samples))
     for k, sample in enumerate(samples[:end]):
         if k == end // 3:
             lockstep.restart(2)
             live.restart(2)
+            tree.restart(2)
         if k == 2 * end // 3:
             lockstep.kill(n)
-        for estimates in (lockstep.step(sample), live.step(sample)):
+        for estimates in (lockstep.step(sample), live.step(sample), tree.step(sample)):
             for a in sorted(estimates):
                 e = estimates[a]
                 digest.update(repr(None if e is None else dataclasses.astuple(e)).encode())
@@ -82,7 +84,8 @@ def test_an_edited_source_runs_as_python_and_says_so(tmp_path, monkeypatch, caps
     assert sys.meta_path[0].find_spec(f"{native.PACKAGE}.network") is None   # never compiled
 
 
-def test_the_core_holds_no_object_per_sample():
+@pytest.mark.parametrize("totals", ["consensus", "tree"])
+def test_the_core_holds_no_object_per_sample(totals):
     """Every object of the core's own types that a run holds at its middle, it holds at its end
     (one more per robot at most: a fit made late). mypyc once leaked a reference per row on
     `x, y = obj.prop if obj.fit is not None else (0.0, 0.0)`: every Fit stayed alive, 14 MB
@@ -105,7 +108,7 @@ def test_the_core_holds_no_object_per_sample():
     samples = agent_samples(PlatformSimulator(sc).run())
     n = sc.num_turrets
     graph = Graph.build(range(1, n + 1), sc.edges)
-    live = LiveNetwork(graph, EstimatorParams(num_agents=n, sample_time=1 / sc.rate_hz), seed=3,
+    live = LiveNetwork(graph, EstimatorParams(num_agents=n, sample_time=1 / sc.rate_hz, totals=totals), seed=3,
                        max_delay=5, loss=0.1, input_loss=0.1)
     middle = None
     for k, sample in enumerate(samples):
@@ -113,7 +116,10 @@ def test_the_core_holds_no_object_per_sample():
         if k == len(samples) // 2:
             middle = census()
     end = census()
-    grown = {name: end[name] - middle[name] for name in end if end[name] > middle[name] + n}
+    # Rows waiting for the tree's totals: as many as tree_max_lag holds, at most, per robot.
+    bound = {"_FitRecord": n * live.params.samples(live.params.tree_max_lag)}
+    grown = {name: end[name] - middle[name] for name in end
+             if end[name] > middle[name] + n and end[name] > bound.get(name, 0)}
     assert middle["Fit"] > 0 and not grown, grown
 
 

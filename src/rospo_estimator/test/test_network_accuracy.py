@@ -169,13 +169,18 @@ def _published_errors(results, traj):
     return worst
 
 
-def _live_noisy(**timing):
+def _live_noisy(network=None, **timing):
     """rospo_noisy through LiveNetwork with this timing: the trajectory, the estimates per
-    sample, and each agent's metrics."""
+    sample, and each agent's metrics. network: the LiveNetwork's params are taken from it, and
+    it is given the network."""
     from rospo_estimator.core.network import LiveNetwork
     traj = simulated("rospo_noisy")
     graph = Graph.build(range(1, 5), traj.scenario.edges)
-    results = LiveNetwork(graph, EstimatorParams(num_agents=4), seed=7, **timing).run(agent_samples(traj))
+    params = EstimatorParams(num_agents=4, **(network or {}).get("params", {}))
+    net = LiveNetwork(graph, params, seed=7, **timing)
+    if network is not None:
+        network["net"] = net
+    results = net.run(agent_samples(traj))
     ref = truth_reference(traj)
     metrics = {a: agent_metrics(estimate_arrays([r[a] for r in results]), ref, a) for a in graph.agents}
     return traj, results, metrics
@@ -254,6 +259,36 @@ def test_a_delay_of_100_ms_keeps_the_kinematics_and_the_fits():
         assert m["z_c"]["rms_error_last_third"] < com_offset("rospo_noisy") / 3, (a, m["z_c"])
         for q in ("mass", "inertia", "z_c"):
             assert m[q]["valid_fraction_last_third"] > 0.8, (a, q, m[q])
+    for a, (mass, inertia, com, shown) in _published_errors(results, traj).items():
+        assert mass < 0.05 and inertia < 0.05 and com < 0.02, (a, mass, inertia, com)
+
+
+@pytest.mark.parametrize("loss", [0.0, 0.1], ids=["late", "late-and-lost"])
+def test_a_delay_of_100_ms_with_tree_totals_fits_as_in_lockstep(loss):
+    """totals "tree": the net force and torque of each stamp summed exactly up and down a
+    spanning tree (spanning_tree.py), paired by stamp with each robot's kinematics of that
+    stamp. With messages 9-11 samples late, the consensus' totals carry a tracking error that
+    leaves J's and z_C's stds four to five times lockstep's, and J and z_C are first published
+    at 54 and 57 s. With the tree's, stage 9's rows carry none: J and z_C are published by
+    35 s (lockstep: 29 s), their stds are lockstep's (J under 1 %, z_C under 3 mm; with the
+    consensus' totals 2.0 % and 8.5 mm), and nothing beyond the lab targets is published.
+    Most rows are on the tree's own totals, also with 10 % of the messages lost."""
+    network = {"params": {"totals": "tree"}}
+    traj, results, metrics = _live_noisy(network, max_delay=11, min_delay=9, loss=loss)
+    sc = traj.scenario
+    for a, m in metrics.items():
+        assert m["mass"]["rms_error_last_third"] < 0.01, (a, m["mass"])
+        assert m["inertia"]["rms_error_last_third"] < 0.01, (a, m["inertia"])
+        assert m["z_c"]["rms_error_last_third"] < com_offset("rospo_noisy") / 3, (a, m["z_c"])
+        rows = [r[a] for r in results]
+        first_j = next(k for k, e in enumerate(rows) if e is not None and not math.isnan(e.inertia))
+        first_c = next(k for k, e in enumerate(rows) if e is not None and not math.isnan(e.z_c[0]))
+        assert max(first_j, first_c) < 35 * sc.rate_hz, (a, first_j, first_c)
+        final = rows[-1]
+        assert final.inertia_std / final.inertia < 0.01 and final.z_c_std < 0.003, (a, final)
+        agent = network["net"].agents[a]
+        fitted = agent.tree_rows + agent.tree_held_rows + agent.consensus_rows
+        assert agent.tree_rows > 0.95 * fitted, (a, agent.tree_rows, agent.tree_held_rows, agent.consensus_rows)
     for a, (mass, inertia, com, shown) in _published_errors(results, traj).items():
         assert mass < 0.05 and inertia < 0.05 and com < 0.02, (a, mass, inertia, com)
 

@@ -17,7 +17,8 @@ from rospo_estimator.nodes import convert, wire
 EXCHANGE_FIELDS = ["agent_id", "sample", "degree", "velocity", "centroid", "omega", "edge_ids", "edge_z", "flow",
                    "team_age", "converged_age", "departed_ids", "departed_z", "com", "com_std", "com_age",
                    "com_source", "com_session", "edge_lag",
-                   "team_angle", "kept_ids", "leader", "team_size"]
+                   "team_angle", "kept_ids", "leader", "team_size", "tree_parent", "tree_depth", "tree_up_count",
+                   "tree", "tree_through"]
 
 
 def _same(a, b) -> bool:
@@ -49,6 +50,10 @@ def _random_exchange(r: random.Random) -> Exchange:
     e.kept_ids = [r.randrange(1, 13) for _ in range(r.randrange(3))]
     e.leader = r.randrange(13)
     e.team_size = r.randrange(2 ** 32)
+    e.tree_parent, e.tree_depth = r.randrange(13), r.choice([0, 3, 255])
+    e.tree_through = r.randrange(-2 ** 63, 2 ** 63)
+    e.tree_up_count = r.randrange(4)
+    e.tree = [r.gauss(0, 10) for _ in range(5 * (e.tree_up_count + r.randrange(4)))]
     return e
 
 
@@ -84,7 +89,9 @@ def test_the_core_messages_survive_the_wire():
                         flow=tuple(0.5 * i for i in range(12)), team_age=9, converged_age=1, departed_ids=(4,),
                         departed_z=(0.1, 0.2), com=(0.01, -0.02), com_std=0.003, com_age=5, com_source=2,
                         com_session=-12345, edge_lag=(1, 3), team_angle=-1234.5, kept_ids=(7,), leader=2,
-                        team_size=5)
+                        team_size=5, tree_parent=2, tree_depth=1, tree_up_count=2,
+                        tree=(-20e6, 1.0, 2.0, 3.0, 1.0, -10e6, 1.5, -2.5, 0.125, 2.0, -40e6, 0.5, 0.25, 1.0, 5.0),
+                        tree_through=1_700_000_000_113_456_789)
     got = convert.exchange_from_raw(convert.exchange_bytes(m))
     assert all(_same(getattr(got, f), getattr(m, f)) for f in EXCHANGE_FIELDS + ["stamp_ns"])
     assert type(got.velocity) is tuple and type(got.edge_ids) is tuple

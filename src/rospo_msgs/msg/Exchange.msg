@@ -26,3 +26,10 @@ float64 team_angle              # the team's frame angle after sample k, rad: ow
 uint32[] kept_ids               # robots found gone whose input samples a survivor feeds into the consensus in their stead, flooded
 uint32 leader                   # the smallest id no robot is known to have found gone, min-flooded (0: none)
 uint32 team_size                # the robots this robot's totals count: num_agents, or more once a robot joined (0: unknown)
+# With the estimator's totals "tree" (spanning_tree.py; else 0, 255, 0, empty, 0): exact team totals up and down a spanning tree
+uint32 tree_parent              # the neighbour this robot takes for its parent toward the root (the leader); 0: none
+uint32 tree_depth               # hops to the root (255: no path)
+uint32 tree_up_count            # entries of tree sent up (sums over this robot's subtree); the rest are the team's totals sent down
+float64[] tree                  # 5 per entry, for the last few stamps: the stamp less this message's (ns, a whole number),
+                                # force x, y (N), torque term about the contact centroid (N m), robots counted
+int64 tree_through              # every stamp up to this one (ns) whose sum it will ever send up, it has sent

@@ -26,6 +26,7 @@ from rospo_estimator.core.params import EstimatorParams
 from rospo_estimator.core.planar import rotate, velocity_at
 from rospo_estimator.core.rate_prediction import RatePrediction
 from rospo_estimator.core.rotation_fit import RotationFit
+from rospo_estimator.core.spanning_tree import SpanningTreeTotals
 from rospo_estimator.core.steady import Steady
 
 NAN2 = (NAN, NAN)
@@ -123,9 +124,22 @@ class AgentEstimator:
         self._miscount_since: int | None = None              # stamp since the count differs from n
         self._miscounted_long = False                        # ... for _MISCOUNT_HOLD: the fits hold
         self._joins = 0                        # neighbours added since the last step
-        # (net force, torque term) per sample, and this robot's own share of them
-        self._wrench_history: deque[tuple[tuple[float, float], float, tuple[float, float], float]] = \
+        # (net force, torque term) per sample, this robot's own share of them, and the stamp
+        self._wrench_history: deque[tuple[tuple[float, float], float, tuple[float, float], float, int]] = \
             deque(maxlen=max(2, p.fit_input_delay + 1))
+        # With totals "tree": the exact sums, and each sample's rows waiting for their stamps'
+        # (_FitRecord); rows fitted on them, on held ones (a stamp lost), on the consensus'.
+        self.tree = (SpanningTreeTotals(self.agent_id, p.tree_redundancy, int(round(p.tree_max_lag * 1e9)),
+                                        int(round(p.tree_patience * 1e9))) if p.totals == "tree" else None)
+        self._tree_patience_ns = int(round(p.tree_patience * 1e9))
+        self._records: deque[_FitRecord] = deque()
+        self._tree_wait_ns = int(round(p.tree_max_lag * 1e9))
+        self._tree_held: tuple[tuple[float, float], float] | None = None
+        self._rate_points: deque[tuple[int, float]] = deque()    # (stamp, the edges' mean rate of it)
+        self._previous_stamp = 0
+        self.tree_rows = 0
+        self.tree_held_rows = 0
+        self.consensus_rows = 0
         self._own_wrench = ((0.0, 0.0), 0.0)      # what this robot fed the consensus this sample
         self._frame_edge: int | None = None   # the neighbour whose edge direction is the body frame
         self._frame = (1.0, 0.0)
@@ -234,6 +248,8 @@ class AgentEstimator:
                     if lag > self._arrived_lag.get(j, 0):
                         self._arrived_lag[j] = lag
                 latest[j] = msg
+                if self.tree is not None:
+                    self.tree.receive(j, msg.tree_parent, msg.tree_through, msg.stamp_ns, msg.tree_up_count, msg.tree)
                 self._heard_at[j] = self.sample
                 self._received[j].append(msg)
                 if msg.stamp_ns > 0:
@@ -352,6 +368,7 @@ class AgentEstimator:
             self._loss_rate += a * ((self._gap - 1) / self._gap - self._loss_rate)
         self._rejected_run = 0
         previous = self._last_stamp if self._last_stamp is not None else stamp
+        self._previous_stamp = previous
         self._last_stamp = stamp
         self._history.append((stamp, measurement.velocity))
         self._step_turned(stamp, previous)
@@ -359,6 +376,9 @@ class AgentEstimator:
         rates, rate_stamp = self._step_edges(stamp)
         if rates:
             self._rates.add(rate_stamp, sum(rates, 0.0) / len(rates))
+            points = self._rate_points
+            if self.tree is not None and (not points or rate_stamp > points[-1][0]):
+                points.append((rate_stamp, sum(rates, 0.0) / len(rates)))
             self.omega = self._rates.at(previous, self.ts_ns)
         else:
             self.omega = NAN
@@ -372,6 +392,10 @@ class AgentEstimator:
         self._claim_leader(live)
         state, z_i = self._step_centroid(centroid_pairs, omega, previous)
         mean = self._step_consensus(measurement, z_i, state, pairs)
+        if self.tree is not None:
+            (fx, fy), torque_term = self._own_wrench
+            self.tree.step(stamp, (fx, fy, torque_term, 1.0 + len(self._keeping)), self._leader,
+                           [(j, m.leader, m.tree_depth, m.tree_parent) for j, m in live])
         self._step_team_size(stamp, live)
         n = self.team_size
         # f~ = n f_mean (n known, as the thesis; more once a robot joins), the mean over the
@@ -697,6 +721,8 @@ class AgentEstimator:
         """Stages 9-11 from nothing, as at start-up: what they held is about another team."""
         self.rotation = None
         self.mass = MassFit(*self._mass_args)
+        self._records.clear()
+        self._tree_held = None
         self._own = _OwnFits()
         self._raw = [0.0] * len(_AGREED)
         self._pool_reference = [0.0] * len(self._pool_reference)
@@ -1010,10 +1036,12 @@ class AgentEstimator:
         kinematics have settled again, and until then the torque term and the totals are
         wrong; the fits pause (their windows restart) and keep publishing their last solution."""
         p = self.params
-        self._wrench_history.append((total_force, total_torque, *self._own_wrench))
+        self._wrench_history.append((total_force, total_torque, *self._own_wrench, stamp))
         paused = self.team_age < self._fit_delay
         if self.rotation is None and not paused:
             self.rotation = RotationFit(*self._fit_args)
+        if self.tree is not None:
+            return self._step_dynamics_by_stamp(stamp, omega, z_i, velocity, live, paused)
         # The rate and the frame describe sample k-1 (stage 6 pairs with neighbours' k-1) and
         # forces act from one sample to the next, so the fit gets the wrench of fit_input_delay
         # samples back; z_C is turned forward by omega*Ts to sample k.
@@ -1028,7 +1056,7 @@ class AgentEstimator:
             if paused or self._gap > _BRIDGE_SAMPLES:
                 rot.gap()
             else:
-                held_force, held_torque, own_force, own_torque = self._wrench_history[0]
+                held_force, held_torque, own_force, own_torque, _ = self._wrench_history[0]
                 if rot.step(omega, frame, held_force, held_torque, self._gap, own_force, own_torque) and rot.pooled:
                     self._export_pool(rot, turn)
                     self._solve_pooled(rot, turn)
@@ -1052,6 +1080,106 @@ class AgentEstimator:
             own.refresh_mass(self.mass, p)
             self._share(own)
         return z_c
+
+    def _step_dynamics_by_stamp(self, stamp: int, omega: float, z_i, velocity, live, paused: bool):
+        """_step_dynamics with totals "tree": this sample's rows wait (a _FitRecord) until the
+        tree's totals of their stamps have come, and are fitted on them, oldest first. The z_C
+        published now is that of the fits so far."""
+        p = self.params
+        frame = self._frame
+        rot = self.rotation
+        own = self._own
+        turn = rotate(frame, -self.team_angle) if rot is not None and rot.pooled else None
+        if rot is not None and rot.pooled and paused and stamp // self.ts_ns % self._pool_every == 0:
+            self._export_pool(rot, turn)
+        z_c = self._best_com(stamp, omega, frame, own.body_com if own.rotation_ok else None, own.com_std, live, paused)
+        if z_c is None and own.mass_ok:
+            own.drop_mass()
+            self._share(own)
+        rot_wrench = self._wrench_history[0]
+        first = len(self._wrench_history) < 2
+        mass_wrench = self._wrench_history[0 if first else -2]
+        self._records.append(_FitRecord(
+            stamp, rot_wrench[4], mass_wrench[4], self._previous_stamp, omega, frame, self._gap,
+            first or paused or self._gap > _BRIDGE_SAMPLES, velocity, z_i, NAN2 if z_c is None else z_c,
+            self._com[1], rot_wrench[0], rot_wrench[1], rot_wrench[2], rot_wrench[3], mass_wrench[0],
+            mass_wrench[2]))
+        tree = self.tree
+        assert tree is not None
+        records = self._records
+        n = self.team_size
+        while records:
+            r = records[0]
+            if stamp - r.stamp < self._tree_wait_ns and (
+                    r.mass_stamp > tree.newest_total
+                    or (r.mass_stamp not in tree.totals or r.rot_stamp not in tree.totals)
+                    and tree.newest_total - r.mass_stamp < self._tree_patience_ns):
+                break                      # (a stamp's totals may yet come out of order)
+            records.popleft()
+            rot_total = self._tree_total(r.rot_stamp, n, r.force, r.torque)
+            mass_total = self._tree_total(r.mass_stamp, n, r.mass_force, 0.0)
+            # The rate as the edges found it for the stamps themselves, now that they have
+            # been paired: the one this sample had was carried forward from older pairings,
+            # and its error, which follows the load's angular acceleration, biased J (-1.2 %
+            # with messages 100 ms late).
+            omega_then = self._rate_at(r.omega_stamp, r.omega)
+            if rot is not None:
+                if r.stop:
+                    rot.gap()
+                else:
+                    if rot.step(omega_then, r.frame, rot_total[0], rot_total[1], r.gap, r.own_force,
+                                r.own_torque) and rot.pooled:
+                        self._export_pool(rot, turn)
+                        self._solve_pooled(rot, turn)
+                    if rot.fit is not own.rotation_fit:
+                        own.refresh_rotation(rot, p)
+                        self._share(own)
+            if r.stop or math.isnan(r.z_c[0]):
+                self.mass.gap()
+                continue
+            com_velocity = self._com_velocity(self._rate_at(r.stamp, omega_then), r.z_i, r.z_c, r.velocity)
+            self.mass.step(com_velocity, mass_total[0], r.gap, r.com_std, r.own_mass_force)
+            if self.mass.fit is not own.mass_fit:
+                own.refresh_mass(self.mass, p)
+                self._share(own)
+        points = self._rate_points
+        keep = records[0].omega_stamp if records else stamp
+        while len(points) > 1 and points[1][0] <= keep:
+            points.popleft()
+        return NAN2 if z_c is None else z_c
+
+    def _rate_at(self, stamp: int, otherwise: float) -> float:
+        """The edges' mean rate at `stamp`, between the two pairings about it; `otherwise`
+        where they have not both been made (or are more than _BRIDGE_SAMPLES apart)."""
+        before: tuple[int, float] | None = None
+        for point in self._rate_points:
+            if point[0] >= stamp:
+                if point[0] == stamp:
+                    return point[1]
+                if before is None or point[0] - before[0] > _BRIDGE_SAMPLES * self.ts_ns:
+                    return otherwise
+                share = (stamp - before[0]) / (point[0] - before[0])
+                return before[1] + share * (point[1] - before[1])
+            before = point
+        return otherwise
+
+    def _tree_total(self, stamp: int, n: int, force, torque: float) -> tuple[tuple[float, float], float]:
+        """The tree's totals of `stamp`; the last ones taken where that stamp was lost on
+        the way; the consensus' (`force`, `torque`, of the same sample) where the tree has none."""
+        tree = self.tree
+        assert tree is not None
+        total = tree.total(stamp, n)
+        if total is not None:
+            self._tree_held = ((total[0], total[1]), total[2])
+            self.tree_rows += 1
+            return self._tree_held
+        held = self._tree_held
+        if held is not None and stamp < tree.newest_total and tree.total(tree.newest_total, n) is not None:
+            self.tree_held_rows += 1
+            return held
+        self._tree_held = None
+        self.consensus_rows += 1
+        return (force, torque)
 
     def _export_pool(self, rot: RotationFit, turn) -> None:
         """Our own sums, turned into the team frame (`turn`: from it to our body frame), for the
@@ -1254,7 +1382,47 @@ class AgentEstimator:
             com=self._com[0], com_std=self._com[1], com_age=self._com[2], com_source=self._com[3][0],
             com_session=self._com[3][1], edge_lag=tuple(self._lags[j].value for j in self.neighbors),
             team_angle=self.team_angle, leader=self._leader, kept_ids=tuple(sorted(self._kept_known)) if self._kept_known else (),
-            team_size=self.team_size)
+            team_size=self.team_size, **self._tree_fields(stamp))
+
+    def _tree_fields(self, stamp: int) -> dict:
+        tree = self.tree
+        if tree is None:
+            return {}
+        up_count, entries = tree.fields(stamp)
+        return {"tree_parent": tree.parent, "tree_depth": tree.depth, "tree_up_count": up_count, "tree": entries,
+                "tree_through": tree.through}
+
+
+class _FitRecord:
+    """One sample's rows for stages 9 and 11, waiting for the tree's totals of their stamps
+    (rot_stamp: the wrench stage 9 pairs with this sample's rate, fit_input_delay back;
+    mass_stamp: the one held since the last sample), with the consensus' of the same stamps."""
+    __slots__ = ("stamp", "rot_stamp", "mass_stamp", "omega_stamp", "omega", "frame", "gap", "stop", "velocity",
+                 "z_i", "z_c", "com_std", "force", "torque", "own_force", "own_torque", "mass_force", "own_mass_force")
+
+    def __init__(self, stamp: int, rot_stamp: int, mass_stamp: int, omega_stamp: int, omega: float,
+                 frame: tuple[float, float], gap: int, stop: bool, velocity: tuple[float, float],
+                 z_i: tuple[float, float], z_c: tuple[float, float], com_std: float,
+                 force: tuple[float, float], torque: float, own_force: tuple[float, float], own_torque: float,
+                 mass_force: tuple[float, float], own_mass_force: tuple[float, float]):
+        self.stamp = stamp
+        self.rot_stamp = rot_stamp
+        self.mass_stamp = mass_stamp
+        self.omega_stamp = omega_stamp
+        self.omega = omega
+        self.frame = frame
+        self.gap = gap
+        self.stop = stop
+        self.velocity = velocity
+        self.z_i = z_i
+        self.z_c = z_c
+        self.com_std = com_std
+        self.force = force
+        self.torque = torque
+        self.own_force = own_force
+        self.own_torque = own_torque
+        self.mass_force = mass_force
+        self.own_mass_force = own_mass_force
 
 
 def _precision(relative_std: float, p: EstimatorParams) -> float:

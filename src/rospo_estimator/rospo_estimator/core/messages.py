@@ -80,6 +80,17 @@ class ExchangeMessage:
     # robot that joined (agent.py, _step_team_size). A z_C relayed from a robot that counts
     # another team is about another contact centroid. 0: unknown.
     team_size: int = 0
+    # With totals "tree" (spanning_tree.py): the neighbour this robot takes for its parent (0:
+    # none), its depth below the root (255: no path); the sums over its subtree it sent up
+    # for the last few stamps (the first tree_up_count entries of tree), then the team's
+    # totals it sent down, 5 numbers an entry (spanning_tree.ENTRY: the stamp less stamp_ns,
+    # force x, y, torque term, robots counted); and every stamp up to tree_through whose sum
+    # it will ever send up, it has.
+    tree_parent: int = 0
+    tree_depth: int = 255
+    tree_up_count: int = 0
+    tree: tuple[float, ...] = ()
+    tree_through: int = 0
 
     def edge(self, neighbor: int) -> tuple[float, float] | None:
         try:
@@ -109,6 +120,8 @@ class ExchangeMessage:
             return "departed_z does not match departed_ids"
         if self.team_age < 0 or self.converged_age < 0 or self.com_age < 0 or self.com_session < 0:
             return "negative team_age, converged_age, com_age or com_session"
+        if len(self.tree) % 5 or 5 * self.tree_up_count > len(self.tree) or not math.isfinite(sum(self.tree, 0.0)):
+            return "tree does not hold whole entries"
         com_std = self.com_std
         if math.isinf(self.com[0]) or math.isinf(self.com[1]) or math.isinf(com_std) or com_std < 0.0:
             return "infinite com or negative com_std"
@@ -119,7 +132,8 @@ class ExchangeMessage:
                                self.centroid, self.omega, self.edge_ids, self.edge_z, self.flow, self.team_age,
                                self.converged_age, self.departed_ids, self.departed_z, self.com, self.com_std,
                                self.com_age, self.com_source, self.com_session, self.edge_lag, self.team_angle,
-                               self.kept_ids, self.leader, self.team_size)
+                               self.kept_ids, self.leader, self.team_size, self.tree_parent, self.tree_depth,
+                               self.tree_up_count, self.tree, self.tree_through)
 
 
 # Bits of Estimate.stages_ready: bit s-1 for stage s.

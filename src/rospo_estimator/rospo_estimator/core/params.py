@@ -3,6 +3,7 @@ import dataclasses
 from dataclasses import dataclass
 
 FRICTION_MODELS = ("auto", "none", "viscous", "viscous_coulomb")
+TOTALS = ("consensus", "tree")
 
 
 @dataclass(frozen=True)
@@ -87,6 +88,21 @@ class EstimatorParams:
     friction_slow_share: float = 0.5
     # Samples between the consensus force/torque and the rate they are paired with.
     fit_input_delay: int = 2
+    # Where stages 9 and 11 take the team's net force and torque from: "tree", each stamp's
+    # exact sums up and down a spanning tree (spanning_tree.py), paired by stamp with this
+    # robot's kinematics of that stamp, some hops late (where the tree does not count the whole
+    # team, the consensus'); or "consensus", stages 7-8, at once, with the consensus' tracking
+    # error, which grows with the messages' delay: at 100 ms J's std was four times the
+    # tree's. In lockstep the tree did as well or better over seeds 35000-35019 (mass median
+    # 0.05 -> 0.02 % noise-free, 0.28 -> 0.23 % lab). Set it alike at every robot.
+    totals: str = "tree"
+    # With totals "tree": the stamps each message repeats each way (one lost message loses
+    # none); how long a robot waits for a stamp's totals before it takes the consensus', s;
+    # and how long for one that newer ones have gone past (it may come out of order) before
+    # it gives it up, s: the fits then hold the last totals over it.
+    tree_redundancy: int = 3
+    tree_max_lag: float = 2.0
+    tree_patience: float = 0.15
     # A robot's z_i counts as settled once it stayed within centroid_settle_tol (m) of one value
     # in the body frame for fit_delay s; stage 9 starts once every robot's has (by consensus).
     centroid_settle_tol: float = 0.01
@@ -147,6 +163,11 @@ class EstimatorParams:
         for name in ("converged_hold", "publish_hold", "friction_slow_rate", "friction_slow_speed"):
             if not getattr(self, name) >= 0:
                 raise ValueError(f"{name} must be at least 0, got {getattr(self, name)}")
+        if self.totals not in TOTALS:
+            raise ValueError(f"totals must be one of {TOTALS}, got {self.totals!r}")
+        if self.tree_redundancy < 1 or not self.tree_max_lag > 0 or not 0 < self.tree_patience < self.tree_max_lag:
+            raise ValueError(f"tree_redundancy must be at least 1, tree_max_lag positive and tree_patience in "
+                             f"(0, tree_max_lag), got {self.tree_redundancy}, {self.tree_max_lag} and {self.tree_patience}")
         if self.fit_input_delay < 0:
             raise ValueError(f"fit_input_delay must be at least 0, got {self.fit_input_delay}")
         if not 0.0 < self.direction_gain <= 1.0:

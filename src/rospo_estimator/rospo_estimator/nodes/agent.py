@@ -119,6 +119,7 @@ class AgentNode(Node):
         self._join_pub.publish(Join(agent_id=agent_id, neighbors=list(self.core.neighbors)))
         self.create_subscription(Join, qos.JOIN_TOPIC, self._on_join, qos.join_qos())
         self._team_size = self.core.team_size
+        self._tree_place: tuple[int, int] | None = None    # (parent, depth) last logged, totals "tree"
         # A gone neighbour this robot stands for (core: AgentEstimator.keeping): its inputs, if
         # the bridge still sends them, are taken while it does.
         self._kept_subs: dict[int, object] = {}
@@ -301,6 +302,8 @@ class AgentNode(Node):
                 self._team_size = self.core.team_size
                 self.get_logger().warning(f"agent {self.agent_id}: the team counts {self._team_size} robots now "
                                           f"(a robot joined): m, J and z_C are estimated again from here")
+            if self.core.tree is not None and (message.tree_parent, message.tree_depth) != self._tree_place:
+                self._log_tree_place(message.tree_parent, message.tree_depth)
             if self.core.keeping or self._kept_subs:
                 self._follow_kept()
             self._exchange_pub.publish(exchange_bytes(message))
@@ -335,6 +338,17 @@ class AgentNode(Node):
         if self._held is not None and time.monotonic() - (self._last_input or 0.0) > _HELD_S:
             estimate, self._held = self._held, None
             self._estimate_pub.publish(estimate_bytes(estimate))
+
+    def _log_tree_place(self, parent: int, depth: int) -> None:
+        """Where this robot sits in the totals' spanning tree, each time that changes."""
+        before, self._tree_place = self._tree_place, (parent, depth)
+        if depth == 0:
+            self.get_logger().info(f"agent {self.agent_id}: root of the totals' spanning tree")
+        elif parent:
+            self.get_logger().info(f"agent {self.agent_id}: totals' spanning tree: parent {parent}, depth {depth}")
+        elif before is not None and before[0]:        # (at start-up, none yet: no news)
+            self.get_logger().warning(f"agent {self.agent_id}: no path to the totals' root: the fits take the "
+                                      f"consensus' totals after tree_max_lag")
 
     def _follow_kept(self) -> None:
         keeping = set(self.core.keeping)

@@ -57,7 +57,9 @@ def exchange_from_ros(msg: Exchange) -> ExchangeMessage:
                            com_source=int(msg.com_source), com_session=int(msg.com_session),
                            edge_lag=tuple(int(v) for v in msg.edge_lag), team_angle=msg.team_angle,
                            kept_ids=tuple(int(i) for i in msg.kept_ids), leader=int(msg.leader),
-                           team_size=int(msg.team_size))
+                           team_size=int(msg.team_size), tree_parent=int(msg.tree_parent),
+                           tree_depth=int(msg.tree_depth), tree_up_count=int(msg.tree_up_count),
+                           tree=tuple(float(v) for v in msg.tree), tree_through=int(msg.tree_through))
 
 
 def estimate_from_ros(m: LoadEstimate) -> Estimate:
@@ -138,7 +140,8 @@ def exchange_bytes(m: ExchangeMessage) -> bytes:
     return wire.EXCHANGE.encode((m.stamp_ns, "world", m.agent_id, m.sample, m.degree, m.velocity, m.centroid, m.omega,
                                  m.edge_ids, m.edge_z, m.flow, m.team_age, m.converged_age, m.departed_ids,
                                  m.departed_z, m.com, m.com_std, m.com_age, m.com_source, m.com_session, m.edge_lag,
-                                 m.team_angle, m.kept_ids, m.leader, m.team_size))
+                                 m.team_angle, m.kept_ids, m.leader, m.team_size, m.tree_parent, m.tree_depth,
+                                 m.tree_up_count, m.tree, m.tree_through))
 
 
 def exchange_from_raw(raw) -> ExchangeMessage:
@@ -147,13 +150,14 @@ def exchange_from_raw(raw) -> ExchangeMessage:
         return exchange_from_ros(_fallback(raw, Exchange))
     (stamp, _, agent_id, sample, degree, velocity, centroid, omega, edge_ids, edge_z, flow, team_age, converged_age,
      departed_ids, departed_z, com, com_std, com_age, com_source, com_session, edge_lag, team_angle, kept_ids, leader,
-     team_size) = v
+     team_size, tree_parent, tree_depth, tree_up_count, tree, tree_through) = v
     return ExchangeMessage(agent_id=agent_id, sample=sample, stamp_ns=stamp, degree=degree, velocity=velocity,
                            centroid=centroid, omega=omega, edge_ids=edge_ids, edge_z=edge_z, flow=flow,
                            team_age=team_age, converged_age=converged_age, departed_ids=departed_ids,
                            departed_z=departed_z, com=com, com_std=com_std, com_age=com_age, com_source=com_source,
                            com_session=com_session, edge_lag=edge_lag, team_angle=team_angle, kept_ids=kept_ids,
-                           leader=leader, team_size=team_size)
+                           leader=leader, team_size=team_size, tree_parent=tree_parent, tree_depth=tree_depth,
+                           tree_up_count=tree_up_count, tree=tree, tree_through=tree_through)
 
 
 def estimate_bytes(e: Estimate) -> bytes:

@@ -332,7 +332,7 @@ AGENT_INPUT = Layout(*HEADER, "3d", "3d", "d")
 POSE_STAMPED = Layout(*HEADER, "3d", "4d")
 JOINT_STATE = Layout(*HEADER, "string[]", "d[]", "d[]", "d[]")
 EXCHANGE = Layout(*HEADER, "I", "Q", "I", "2d", "2d", "d", "I[]", "d[]", "d[]", "I", "I", "I[]", "d[]", "2d", "d",
-                  "I", "I", "q", "I[]", "d", "I[]", "I", "I")
+                  "I", "I", "q", "I[]", "d", "I[]", "I", "I", "I", "I", "I", "d[]", "q")
 LOAD_ESTIMATE = Layout(*HEADER, "I", "d", "d", "3d", "3d", "d", "3d", "Q", "I", "I", "I", "d", "d", "d", "I", "I",
                        "2d", "2d", "d", "I", "I", "I", "I", "I", "d", "I")
 # Its first fields, up to `sample`: all a recorder needs to pace and time a run.
