@@ -4,7 +4,8 @@ last-third errors, and what was published while it lasted (the share of samples 
 the largest error of any published value, how many were off by more than the lab targets).
 
 Cases: 6 robots at 200 Hz and 4 at 500 Hz live, each beside lockstep on the same bag; on the
-bundled platform at 100 Hz: clean, 100 ms of delay (the link node, 10 ms jitter), 10 % of the
+bundled platform at 100 Hz: clean, 100 ms of delay (the link node, 10 ms jitter; with the
+spanning tree's totals, the default, and with the consensus'), 10 % of the
 exchange lost, a robot killed, a robot restarted, two busy loops beside the graph. With --long,
 a one-hour bag run offline (peak memory, wall time). Figures only, no asserts."""
 import argparse
@@ -158,6 +159,8 @@ def main() -> None:
         ("4 robots, 500 Hz, live", "4@500", (), 0),
         ("4 robots, 100 Hz, live, clean", "4@100", (), 0),
         ("+ 100 ms delay (10 ms jitter)", "4@100", ("--link-delay", "100", "--link-jitter", "10"), 0),
+        ("+ 100 ms delay, totals consensus", "4@100",
+         ("--link-delay", "100", "--link-jitter", "10", "--param", "totals=consensus"), 0),
         ("+ 10 % of messages lost", "4@100", ("--link-loss", "0.1"), 0),
         (f"+ robot 2 killed at {half} s", "4@100", ("--kill", f"2@{half}"), 0),
         (f"+ robot 2 restarted at {half} s", "4@100", ("--restart", f"2@{half}"), 0),
