@@ -131,9 +131,7 @@ class AgentEstimator:
         # (_FitRecord); rows fitted on them, on held ones (a stamp lost), on the consensus'.
         self.tree = (SpanningTreeTotals(self.agent_id, p.tree_redundancy, int(round(p.tree_max_lag * 1e9)),
                                         int(round(p.tree_patience * 1e9))) if p.totals == "tree" else None)
-        self._tree_patience_ns = int(round(p.tree_patience * 1e9))
         self._records: deque[_FitRecord] = deque()
-        self._tree_wait_ns = int(round(p.tree_max_lag * 1e9))
         self._tree_held: tuple[tuple[float, float], float] | None = None
         self._rate_points: deque[tuple[int, float]] = deque()    # (stamp, the edges' mean rate of it)
         self._previous_stamp = 0
@@ -375,10 +373,11 @@ class AgentEstimator:
 
         rates, rate_stamp = self._step_edges(stamp)
         if rates:
-            self._rates.add(rate_stamp, sum(rates, 0.0) / len(rates))
+            rate = sum(rates, 0.0) / len(rates)
+            self._rates.add(rate_stamp, rate)
             points = self._rate_points
             if self.tree is not None and (not points or rate_stamp > points[-1][0]):
-                points.append((rate_stamp, sum(rates, 0.0) / len(rates)))
+                points.append((rate_stamp, rate))
             self.omega = self._rates.at(previous, self.ts_ns)
         else:
             self.omega = NAN
@@ -1110,10 +1109,10 @@ class AgentEstimator:
         n = self.team_size
         while records:
             r = records[0]
-            if stamp - r.stamp < self._tree_wait_ns and (
+            if stamp - r.stamp < tree.history_ns and (
                     r.mass_stamp > tree.newest_total
                     or (r.mass_stamp not in tree.totals or r.rot_stamp not in tree.totals)
-                    and tree.newest_total - r.mass_stamp < self._tree_patience_ns):
+                    and tree.newest_total - r.mass_stamp < tree.patience_ns):
                 break                      # (a stamp's totals may yet come out of order)
             records.popleft()
             rot_total = self._tree_total(r.rot_stamp, n, r.force, r.torque)

@@ -6,6 +6,8 @@ through DDS or a bag bit for bit.
 import math
 from dataclasses import dataclass
 
+from rospo_estimator.core.spanning_tree import ENTRY
+
 NAN = math.nan
 
 
@@ -83,7 +85,7 @@ class ExchangeMessage:
     # With totals "tree" (spanning_tree.py): the neighbour this robot takes for its parent (0:
     # none), its depth below the root (255: no path); the sums over its subtree it sent up
     # for the last few stamps (the first tree_up_count entries of tree), then the team's
-    # totals it sent down, 5 numbers an entry (spanning_tree.ENTRY: the stamp less stamp_ns,
+    # totals it sent down, ENTRY (5) numbers an entry (the stamp less stamp_ns,
     # force x, y, torque term, robots counted); and every stamp up to tree_through whose sum
     # it will ever send up, it has.
     tree_parent: int = 0
@@ -120,7 +122,8 @@ class ExchangeMessage:
             return "departed_z does not match departed_ids"
         if self.team_age < 0 or self.converged_age < 0 or self.com_age < 0 or self.com_session < 0:
             return "negative team_age, converged_age, com_age or com_session"
-        if len(self.tree) % 5 or 5 * self.tree_up_count > len(self.tree) or not math.isfinite(sum(self.tree, 0.0)):
+        if (len(self.tree) % ENTRY or ENTRY * self.tree_up_count > len(self.tree)
+                or not math.isfinite(sum(self.tree, 0.0))):
             return "tree does not hold whole entries"
         com_std = self.com_std
         if math.isinf(self.com[0]) or math.isinf(self.com[1]) or math.isinf(com_std) or com_std < 0.0:

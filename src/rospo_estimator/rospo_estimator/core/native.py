@@ -17,8 +17,8 @@ from pathlib import Path
 
 # The per-sample path of the estimator, leaves first. Not here: the runners, the control law.
 COMPILED_MODULES = ("planar", "friction", "params", "graph", "windowed", "moving_average", "arrival_lag", "least_squares",
-                    "rotation_fit", "mass_fit", "edge", "centroid", "average_consensus",
-                    "messages", "degradation", "steady", "rate_prediction", "spanning_tree", "agent")
+                    "rotation_fit", "mass_fit", "edge", "centroid", "average_consensus", "spanning_tree",
+                    "messages", "degradation", "steady", "rate_prediction", "agent")
 GROUP = "rospo_core__mypyc"             # the shared library mypyc puts every module's code in
 MANIFEST = GROUP + ".sources.json"     # beside it: the digest of each source it was built from
 PACKAGE = __name__.rpartition(".")[0]

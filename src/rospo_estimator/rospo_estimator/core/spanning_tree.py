@@ -148,7 +148,8 @@ class SpanningTreeTotals:
             doomed = False
             later = False                # this stamp, and so every later one, waits on a child
             for j in children:
-                got = self._from_children[j].get(stamp) if j in self._from_children else None
+                store = self._from_children.get(j)
+                got = store.get(stamp) if store is not None else None
                 if got is None:
                     through = self._child_through.get(j, 0)
                     if through >= stamp:
