@@ -44,7 +44,6 @@
     publish_steady_com: 0.02
     publish_hold: 5.0
     publish_std_share: 0.6
-    publish_start_share: 0.4
     min_excitation: 0.001
     com_hold_time: 30.0
     neighbor_timeout: 0.5

@@ -187,26 +187,6 @@ def test_a_value_is_published_only_with_a_std_within_the_share_of_the_targets_an
     assert shown > 0.4 * n * len(traj.t)          # and published for most of the run
 
 
-def test_a_value_starts_to_be_published_only_within_a_smaller_share_than_it_goes_on_in():
-    """Twelve robots on a star at 50 Hz, noise-free, a chirp: with the tree's exact totals the
-    pooled J's std fell to 2.3 % while its first solves were still 5.1 % low, and every robot
-    published that J for a tenth of a second (gen_33043). A quantity not yet published now
-    starts only once its std is within publish_start_share (0.4: 2 %, 8 mm) of the targets, and
-    goes on while within publish_std_share (0.6): nothing beyond the targets, and J still
-    published through the last third within the noise-free target."""
-    scores = judge(scenario(33043, noise="none"))
-    assert scores["n"] == 12 and scores["rate_hz"] == 50.0 and scores["graph"] == "star"
-    for q in ("mass", "inertia", "z_c"):
-        assert scores[q]["published_wrong"] == 0 and scores[q]["converged_wrong"] == 0, (q, scores[q])
-    assert scores["inertia"]["ready_last_third"] == 1.0 and scores["inertia"]["rms_last_third"] < 0.01, scores["inertia"]
-
-
-def test_the_start_share_is_at_most_the_share_to_go_on_in():
-    from rospo_estimator.core.params import EstimatorParams
-    with pytest.raises(ValueError, match="publish_start_share must be at most publish_std_share"):
-        EstimatorParams(num_agents=3, publish_start_share=0.7)
-
-
 def test_at_500_hz_z_c_turns_with_a_frame_that_does_not_pass_on_the_edges_noise():
     """Four robots on a star at 500 Hz, lab noise, the CoM 34 cm off: the body frame was
     pulled towards its edge's measured direction with a gain of 0.1 per sample, a time

@@ -146,7 +146,6 @@ class AgentEstimator:
         # Per quantity (J, m, z_C): held within its converged bound, and within its publishing one.
         self._converged_steady = [Steady(int(p.converged_hold * 1e9)) for _ in range(3)]
         self._published_steady = [Steady(int(p.publish_hold * 1e9)) for _ in range(3)]
-        self._publishing = 0                  # the bits published at the last sample
         self._own = _OwnFits()
         self.omega = NAN
         self._rates = RatePrediction(_HISTORY)    # the team rate carried to the state's time
@@ -733,7 +732,6 @@ class AgentEstimator:
         p = self.params
         self._converged_steady = [Steady(int(p.converged_hold * 1e9)) for _ in range(3)]
         self._published_steady = [Steady(int(p.publish_hold * 1e9)) for _ in range(3)]
-        self._publishing = 0
         self._converged_age = 0
 
     def _claim_leader(self, live) -> None:
@@ -1345,21 +1343,14 @@ class AgentEstimator:
              p.publish_steady_com)))
         # The std, sample by sample, without breaking the hold: the team's std is an average
         # of the robots' by consensus and can jump for a sample (0.7 % to 3.1 % and back), with
-        # the value (a J 5.1 % off, std 3.6 %, messages 0-8 samples late). A quantity not yet
-        # published starts only within publish_start_share: a fit's first seconds carry the
-        # most bias its std does not see (a J 5.1 % off, std 2.3 %, 12 robots at 50 Hz).
-        publishing = self._publishing
-        keep, start = p.publish_std_share, p.publish_start_share
-        share = keep if publishing & CONVERGED_INERTIA else start
+        # the value (a J 5.1 % off, std 3.6 %, messages 0-8 samples late).
+        share = p.publish_std_share
         if not inertia_std <= share * p.publish_steady_relative * inertia:
             bits &= ~CONVERGED_INERTIA
-        share = keep if publishing & CONVERGED_MASS else start
         if not mass_std <= share * p.publish_steady_relative * mass:
             bits &= ~CONVERGED_MASS
-        share = keep if publishing & CONVERGED_Z_C else start
         if not (z_c_std <= share * p.publish_steady_com and bits & CONVERGED_INERTIA):
             bits &= ~CONVERGED_Z_C
-        self._publishing = bits
         return bits
 
     def _body_com(self) -> tuple[float, float]:

@@ -128,9 +128,6 @@ class EstimatorParams:
     # ... and only while its std is within this share of those bounds (3 %, 1.2 cm): values
     # published with an honest std of 7-8 % were 5-6 % off, beyond the targets.
     publish_std_share: float = 0.6
-    # ... having first come within this share (2 %, 8 mm) to start: a claim needs more evidence
-    # to begin than to go on.
-    publish_start_share: float = 0.4
     # Smallest eigenvalue of a fit's normalized information matrix below which the data do not
     # identify the load (its columns are nearly collinear: no excitation).
     min_excitation: float = 1e-3
@@ -150,13 +147,9 @@ class EstimatorParams:
                 raise ValueError(f"{name} must be one of {FRICTION_MODELS}, got {getattr(self, name)!r}")
         for name in ("com_hold_time", "rotation_window", "mass_window", "rotation_memory", "mass_memory",
                      "mass_row_com_std", "mass_smoothing", "fit_row_period", "fit_solve_period",
-                     "publish_steady_relative", "publish_steady_com", "publish_std_share", "publish_start_share",
-                     "friction_slow_share"):
+                     "publish_steady_relative", "publish_steady_com", "publish_std_share", "friction_slow_share"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be positive, got {getattr(self, name)}")
-        if self.publish_start_share > self.publish_std_share:
-            raise ValueError(f"publish_start_share must be at most publish_std_share ({self.publish_std_share}), "
-                             f"got {self.publish_start_share}")
         for name in ("rotation_smoothing", "thrust_tolerance"):
             if not getattr(self, name) >= 0:
                 raise ValueError(f"{name} must be at least 0, got {getattr(self, name)}")
