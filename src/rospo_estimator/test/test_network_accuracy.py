@@ -293,16 +293,45 @@ def test_a_delay_of_100_ms_with_tree_totals_fits_as_in_lockstep(loss):
         assert mass < 0.05 and inertia < 0.05 and com < 0.02, (a, mass, inertia, com)
 
 
-def test_a_delay_of_100_ms_with_each_robot_fitting_alone_holds_the_fits():
-    """The same, without pool_rotation: each robot's own fit would publish z_C 2.5 cm off, so
-    beyond 80 ms of lag the team's fits hold, and nothing is published rather than that."""
+def test_delays_of_100_to_200_ms_with_tree_totals_are_fitted_not_held():
+    """Messages 10-20 samples late (100-200 ms at 100 Hz), also with 10 % lost. Beyond 150 ms
+    of pairing lag the team's fits held, since the consensus' totals track the turning wrench
+    too loosely there: nothing was ever published. The tree's totals are exact at any lag, so
+    with them the fits go on up to 0.5 s, and a row whose tree totals never come is a gap
+    rather than one on the consensus' (dropped_rows): m, J and z_C are published within 50 s,
+    within the lab targets throughout and within 1 %, 1 % and a third of |z_C| in the last third."""
+    for loss in (0.0, 0.1):
+        network = {"params": {"totals": "tree"}}
+        traj, results, metrics = _live_noisy(network, max_delay=20, min_delay=10, loss=loss)
+        sc = traj.scenario
+        for a, m in metrics.items():
+            assert m["mass"]["rms_error_last_third"] < 0.01, (loss, a, m["mass"])
+            assert m["inertia"]["rms_error_last_third"] < 0.01, (loss, a, m["inertia"])
+            assert m["z_c"]["rms_error_last_third"] < com_offset("rospo_noisy") / 3, (loss, a, m["z_c"])
+            rows = [r[a] for r in results]
+            first = max(next(k for k, e in enumerate(rows) if e is not None and not math.isnan(value(e)))
+                        for value in (lambda e: e.mass, lambda e: e.inertia, lambda e: e.z_c[0]))
+            assert first < 50 * sc.rate_hz, (loss, a, first / sc.rate_hz)
+        for a, (mass, inertia, com, shown) in _published_errors(results, traj).items():
+            assert mass < 0.05 and inertia < 0.05 and com < 0.02, (loss, a, mass, inertia, com)
+
+
+def test_a_delay_of_100_ms_with_each_robot_fitting_alone_holds_the_fits_on_the_consensus_totals():
+    """The same, without pool_rotation: on the consensus' totals each robot's own fit would
+    publish z_C 2.5 cm off, so beyond 80 ms of lag the team's fits hold, and nothing is
+    published rather than that. On the tree's, exact at any lag, they go on (up to 0.5 s),
+    and what each robot publishes alone is within the lab targets."""
     from rospo_estimator.core.network import LiveNetwork
     traj = simulated("rospo_noisy")
     graph = Graph.build(range(1, 5), traj.scenario.edges)
-    params = EstimatorParams(num_agents=4, pool_rotation=False)
+    params = EstimatorParams(num_agents=4, pool_rotation=False, totals="consensus")
     results = LiveNetwork(graph, params, seed=7, max_delay=11, min_delay=9).run(agent_samples(traj))
     for a, (mass, inertia, com, shown) in _published_errors(results, traj).items():
         assert mass == inertia == com == shown == 0, (a, mass, inertia, com, shown)
+    params = EstimatorParams(num_agents=4, pool_rotation=False, totals="tree")
+    results = LiveNetwork(graph, params, seed=7, max_delay=11, min_delay=9).run(agent_samples(traj))
+    for a, (mass, inertia, com, shown) in _published_errors(results, traj).items():
+        assert shown > 0 and mass < 0.05 and inertia < 0.05 and com < 0.02, (a, mass, inertia, com, shown)
 
 
 def test_a_robot_that_restarts_rejoins_without_restarting_the_team():

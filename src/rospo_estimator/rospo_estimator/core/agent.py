@@ -75,6 +75,8 @@ _LAG_WINDOW = 2.0      # s of a neighbour's arrivals whose lag the consensus gai
 _FRESH_SAMPLES = 3     # a neighbour's z is taken while its edge's newest pair is this recent
 _MAX_LAG = 0.08        # s: a pairing lag beyond this holds the team's fits ...
 _MAX_LAG_POOLED = 0.15  # ... with pool_rotation
+_MAX_LAG_TREE = 0.5     # ... with the tree's totals, whose rows the consensus' totals then stand in for
+                        # only up to the bound above (see _tree_total)
 _LOSS_TIME = 2.0       # s over which the fraction of input samples lost is averaged ...
 _MAX_LOSS = 0.15       # ... and above which this robot holds the team's fits
 # The robots the consensus counts (_step_team_size) are taken for the team once the count has
@@ -96,7 +98,11 @@ class AgentEstimator:
         self.params = p = params
         self.ts_ns = int(round(p.sample_time * 1e9))
         self._fit_delay = p.samples(p.fit_delay)     # in samples: checked at every sample
-        self._max_lag = _MAX_LAG_POOLED if p.pool_rotation else _MAX_LAG
+        # The consensus' totals track the turning wrench too loosely beyond _consensus_lag;
+        # the tree's are exact at any lag, and the fits then hold only beyond _MAX_LAG_TREE.
+        self._consensus_lag = _MAX_LAG_POOLED if p.pool_rotation else _MAX_LAG
+        self._max_lag = _MAX_LAG_TREE if p.totals == "tree" else self._consensus_lag
+        self._consensus_late = False        # the pairing lag is beyond _consensus_lag
         self._pool_every = max(1, p.samples(p.fit_solve_period))
         self.timeout_ns = int(round(p.neighbor_timeout * 1e9))
         self.departure_ns = _DEPARTURE_TIMEOUTS * self.timeout_ns
@@ -138,6 +144,7 @@ class AgentEstimator:
         self.tree_rows = 0
         self.tree_held_rows = 0
         self.consensus_rows = 0
+        self.dropped_rows = 0                 # ... and neither: the consensus' were too late to stand in
         self._own_wrench = ((0.0, 0.0), 0.0)      # what this robot fed the consensus this sample
         self._frame_edge: int | None = None   # the neighbour whose edge direction is the body frame
         self._frame = (1.0, 0.0)
@@ -853,8 +860,13 @@ class AgentEstimator:
                 heard = {j for j, _ in live}
                 silent = sum(1 for j in self.neighbors if j not in heard
                              and not (j in self._kept_known and (j not in self._keeping or j in self._kept_fed)))
-            degraded = (silent > 0 or self._loss_rate > _MAX_LOSS
-                        or any(self._edge_lag(m) * p.sample_time > self._max_lag for _, m in live)
+            lag = 0
+            for _, m in live:
+                edge_lag = self._edge_lag(m)
+                if edge_lag > lag:
+                    lag = edge_lag
+            self._consensus_late = lag * p.sample_time > self._consensus_lag
+            degraded = (silent > 0 or self._loss_rate > _MAX_LOSS or lag * p.sample_time > self._max_lag
                         or self._team_incomplete())
             self._own_age = 0 if degraded else self._own_age + 1
             # Each neighbour still heard from, by its newest message, aged by the samples since
@@ -1102,7 +1114,7 @@ class AgentEstimator:
             stamp, rot_wrench[4], mass_wrench[4], self._previous_stamp, omega, frame, self._gap,
             first or paused or self._gap > _BRIDGE_SAMPLES, velocity, z_i, NAN2 if z_c is None else z_c,
             self._com[1], rot_wrench[0], rot_wrench[1], rot_wrench[2], rot_wrench[3], mass_wrench[0],
-            mass_wrench[2]))
+            mass_wrench[2], not self._consensus_late))
         tree = self.tree
         assert tree is not None
         records = self._records
@@ -1115,15 +1127,15 @@ class AgentEstimator:
                     and tree.newest_total - r.mass_stamp < tree.patience_ns):
                 break                      # (a stamp's totals may yet come out of order)
             records.popleft()
-            rot_total = self._tree_total(r.rot_stamp, n, r.force, r.torque)
-            mass_total = self._tree_total(r.mass_stamp, n, r.mass_force, 0.0)
+            rot_total = self._tree_total(r.rot_stamp, n, r.force, r.torque, r.consensus_ok)
+            mass_total = self._tree_total(r.mass_stamp, n, r.mass_force, 0.0, r.consensus_ok)
             # The rate as the edges found it for the stamps themselves, now that they have
             # been paired: the one this sample had was carried forward from older pairings,
             # and its error, which follows the load's angular acceleration, biased J (-1.2 %
             # with messages 100 ms late).
             omega_then = self._rate_at(r.omega_stamp, r.omega)
             if rot is not None:
-                if r.stop:
+                if r.stop or rot_total is None:
                     rot.gap()
                 else:
                     if rot.step(omega_then, r.frame, rot_total[0], rot_total[1], r.gap, r.own_force,
@@ -1133,7 +1145,7 @@ class AgentEstimator:
                     if rot.fit is not own.rotation_fit:
                         own.refresh_rotation(rot, p)
                         self._share(own)
-            if r.stop or math.isnan(r.z_c[0]):
+            if r.stop or mass_total is None or math.isnan(r.z_c[0]):
                 self.mass.gap()
                 continue
             com_velocity = self._com_velocity(self._rate_at(r.stamp, omega_then), r.z_i, r.z_c, r.velocity)
@@ -1162,9 +1174,11 @@ class AgentEstimator:
             before = point
         return otherwise
 
-    def _tree_total(self, stamp: int, n: int, force, torque: float) -> tuple[tuple[float, float], float]:
+    def _tree_total(self, stamp: int, n: int, force, torque: float,
+                    consensus_ok: bool) -> tuple[tuple[float, float], float] | None:
         """The tree's totals of `stamp`; the last ones taken where that stamp was lost on
-        the way; the consensus' (`force`, `torque`, of the same sample) where the tree has none."""
+        the way; the consensus' (`force`, `torque`, of the same sample) where the tree has none,
+        if they were taken at a lag they track (consensus_ok), else None: the row is a gap."""
         tree = self.tree
         assert tree is not None
         total = tree.total(stamp, n)
@@ -1177,6 +1191,9 @@ class AgentEstimator:
             self.tree_held_rows += 1
             return held
         self._tree_held = None
+        if not consensus_ok:
+            self.dropped_rows += 1
+            return None
         self.consensus_rows += 1
         return (force, torque)
 
@@ -1395,15 +1412,17 @@ class AgentEstimator:
 class _FitRecord:
     """One sample's rows for stages 9 and 11, waiting for the tree's totals of their stamps
     (rot_stamp: the wrench stage 9 pairs with this sample's rate, fit_input_delay back;
-    mass_stamp: the one held since the last sample), with the consensus' of the same stamps."""
+    mass_stamp: the one held since the last sample), with the consensus' of the same stamps
+    and whether they may stand in (consensus_ok: taken at a lag they track))."""
     __slots__ = ("stamp", "rot_stamp", "mass_stamp", "omega_stamp", "omega", "frame", "gap", "stop", "velocity",
-                 "z_i", "z_c", "com_std", "force", "torque", "own_force", "own_torque", "mass_force", "own_mass_force")
+                 "z_i", "z_c", "com_std", "force", "torque", "own_force", "own_torque", "mass_force", "own_mass_force",
+                 "consensus_ok")
 
     def __init__(self, stamp: int, rot_stamp: int, mass_stamp: int, omega_stamp: int, omega: float,
                  frame: tuple[float, float], gap: int, stop: bool, velocity: tuple[float, float],
                  z_i: tuple[float, float], z_c: tuple[float, float], com_std: float,
                  force: tuple[float, float], torque: float, own_force: tuple[float, float], own_torque: float,
-                 mass_force: tuple[float, float], own_mass_force: tuple[float, float]):
+                 mass_force: tuple[float, float], own_mass_force: tuple[float, float], consensus_ok: bool):
         self.stamp = stamp
         self.rot_stamp = rot_stamp
         self.mass_stamp = mass_stamp
@@ -1422,6 +1441,7 @@ class _FitRecord:
         self.own_torque = own_torque
         self.mass_force = mass_force
         self.own_mass_force = own_mass_force
+        self.consensus_ok = consensus_ok
 
 
 def _precision(relative_std: float, p: EstimatorParams) -> float:
