@@ -187,6 +187,31 @@ def test_a_value_is_published_only_with_a_std_within_the_share_of_the_targets_an
     assert shown > 0.4 * n * len(traj.t)          # and published for most of the run
 
 
+def test_j_and_m_are_first_published_only_after_their_std_held_within_the_share_for_5_s():
+    """Twelve robots on a star at 50 Hz, noise-free, a chirp: with the tree's exact totals the
+    pooled J's std fell to 2.3 % while its first solves were still 5.1 % low, and every robot
+    published that J for a tenth of a second (gen_33043). J's and m's first claim now waits
+    until the std has been within publish_std_share for publish_hold (5 s): J is first
+    published 2.7 % low, nothing is published beyond the targets, and J is published through
+    the last third within the noise-free target."""
+    scores = judge(scenario(33043, noise="none"))
+    assert scores["n"] == 12 and scores["rate_hz"] == 50.0 and scores["graph"] == "star"
+    for q in ("mass", "inertia", "z_c"):
+        assert scores[q]["published_wrong"] == 0 and scores[q]["converged_wrong"] == 0, (q, scores[q])
+    assert scores["inertia"]["ready_last_third"] == 1.0 and scores["inertia"]["rms_last_third"] < 0.01, scores["inertia"]
+
+
+def test_z_c_waits_for_its_j_not_for_a_run_of_its_own_std():
+    """Nine noise-free robots on a star at 250 Hz, the CoM 30 cm off (gen_33077): held until
+    its own std had stayed within the share (1.2 cm) for 5 s, z_C, 0.8 mm off, was never
+    published in the last third. It comes only with a J whose first claim has waited, and
+    is published with it."""
+    scores = judge(scenario(33077, noise="none"))
+    assert scores["n"] == 9 and scores["rate_hz"] == 250.0
+    assert scores["z_c"]["ready_last_third"] > 0.1 and scores["z_c"]["within_target"], scores["z_c"]
+    assert scores["z_c"]["published_wrong"] == 0, scores["z_c"]
+
+
 def test_at_500_hz_z_c_turns_with_a_frame_that_does_not_pass_on_the_edges_noise():
     """Four robots on a star at 500 Hz, lab noise, the CoM 34 cm off: the body frame was
     pulled towards its edge's measured direction with a gain of 0.1 per sample, a time

@@ -55,6 +55,7 @@ _AGREED = ("w_rotation", "inertia", "inertia_std", "w_mass", "mass", "mass_std")
 # the control law needs (control.py).
 _CENTROID = ("z_x", "z_y", "members", "leader")
 _DYNAMICS = CONVERGED_MASS | CONVERGED_INERTIA | CONVERGED_Z_C
+_CLAIM_BITS = (CONVERGED_INERTIA, CONVERGED_MASS)   # the quantities whose first claim waits for a run of their std
 _WRENCH = 3            # the net force x, y and torque of stages 7-8: the consensus' first channels
 _CHANNELS = _WRENCH + len(_AGREED) + len(_CENTROID) + 1
 _CENTROID_AT = _WRENCH + len(_AGREED)
@@ -98,6 +99,7 @@ class AgentEstimator:
         self.params = p = params
         self.ts_ns = int(round(p.sample_time * 1e9))
         self._fit_delay = p.samples(p.fit_delay)     # in samples: checked at every sample
+        self._hold_ns = int(p.publish_hold * 1e9)
         # The consensus' totals track the turning wrench too loosely beyond _consensus_lag;
         # the tree's are exact at any lag, and the fits then hold only beyond _MAX_LAG_TREE.
         self._consensus_lag = _MAX_LAG_POOLED if p.pool_rotation else _MAX_LAG
@@ -153,6 +155,10 @@ class AgentEstimator:
         # Per quantity (J, m, z_C): held within its converged bound, and within its publishing one.
         self._converged_steady = [Steady(int(p.converged_hold * 1e9)) for _ in range(3)]
         self._published_steady = [Steady(int(p.publish_hold * 1e9)) for _ in range(3)]
+        # J and m: since when the std has been within publish_std_share (-1: it is not);
+        # and the bits ever published since the fits (re)started (_steady).
+        self._std_since = [-1, -1]
+        self._claimed = 0
         self._own = _OwnFits()
         self.omega = NAN
         self._rates = RatePrediction(_HISTORY)    # the team rate carried to the state's time
@@ -739,6 +745,8 @@ class AgentEstimator:
         p = self.params
         self._converged_steady = [Steady(int(p.converged_hold * 1e9)) for _ in range(3)]
         self._published_steady = [Steady(int(p.publish_hold * 1e9)) for _ in range(3)]
+        self._std_since = [-1, -1]
+        self._claimed = 0
         self._converged_age = 0
 
     def _claim_leader(self, live) -> None:
@@ -1360,15 +1368,32 @@ class AgentEstimator:
              p.publish_steady_com)))
         # The std, sample by sample, without breaking the hold: the team's std is an average
         # of the robots' by consensus and can jump for a sample (0.7 % to 3.1 % and back), with
-        # the value (a J 5.1 % off, std 3.6 %, messages 0-8 samples late).
+        # the value (a J 5.1 % off, std 3.6 %, messages 0-8 samples late). J's and m's first
+        # claim starts only once the std has been within the share for publish_hold too: a
+        # fit's std falls fastest while its first solves still carry a bias it does not see
+        # (the pooled J of 12 robots at 50 Hz, 5.1 % low the moment its std reached 2.3 %).
+        # z_C needs no run of its own, since it comes only with a J so claimed: its std near
+        # the share flickers: a 5-s run of it kept a z_C within 1 mm unpublished (gen_33077).
         share = p.publish_std_share
-        if not inertia_std <= share * p.publish_steady_relative * inertia:
+        if not self._std_run(0, stamp, inertia_std <= share * p.publish_steady_relative * inertia):
             bits &= ~CONVERGED_INERTIA
-        if not mass_std <= share * p.publish_steady_relative * mass:
+        if not self._std_run(1, stamp, mass_std <= share * p.publish_steady_relative * mass):
             bits &= ~CONVERGED_MASS
         if not (z_c_std <= share * p.publish_steady_com and bits & CONVERGED_INERTIA):
             bits &= ~CONVERGED_Z_C
+        self._claimed |= bits
         return bits
+
+    def _std_run(self, i: int, stamp: int, within: bool) -> bool:
+        """Whether quantity i (0 J, 1 m) may be published on its std: within the share now,
+        and, before its first claim since the fits (re)started, for publish_hold already."""
+        since = self._std_since
+        if not within:
+            since[i] = -1
+            return False
+        if since[i] < 0:
+            since[i] = stamp
+        return self._claimed & _CLAIM_BITS[i] != 0 or stamp - since[i] >= self._hold_ns
 
     def _body_com(self) -> tuple[float, float]:
         return NAN2 if self._com_held is None else self._com_held[0]

@@ -126,7 +126,9 @@ class EstimatorParams:
     publish_steady_com: float = 0.02
     publish_hold: float = 5.0
     # ... and only while its std is within this share of those bounds (3 %, 1.2 cm): values
-    # published with an honest std of 7-8 % were 5-6 % off, beyond the targets.
+    # published with an honest std of 7-8 % were 5-6 % off, beyond the targets. J and m are
+    # first published (since the fits (re)started) only once that std has held for
+    # publish_hold s too: a J 5.1 % off was published the moment its std fell to 2.3 %.
     publish_std_share: float = 0.6
     # Smallest eigenvalue of a fit's normalized information matrix below which the data do not
     # identify the load (its columns are nearly collinear: no excitation).
