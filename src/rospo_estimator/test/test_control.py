@@ -166,6 +166,24 @@ def test_a_robot_excites_until_every_robot_has_converged_then_tracks_with_the_va
     assert held == pytest.approx(f, abs=0.01)       # z_i turned by 2 mrad since
 
 
+def test_a_robot_that_joined_takes_its_share_once_the_estimator_counts_it():
+    """The graph file says two robots; a third joined, and the estimator's totals count it
+    (team_size 3). Each robot then pushes F / 3, not F / 2: with the file's n the team pushed
+    half as hard again as the law asks."""
+    c = AgentController(1, [2], 2, ControlParams(observer_velocity=0.0, observer_rate=0.0))
+    ref = Reference((0.1, 0.0), 0.0)
+    common = dict(mass=5.0, inertia=0.6, z_c=(0.01, 0.0), converged=1 | 2 | 4, z_norm2_sum=0.18, v_c=(0.0, 0.0))
+    c.command(_estimate(team_converged_age=3, team_size=2, **common), (0.0, 0.0), ref)
+    assert c.mode == TRACK
+    two = c.command(_estimate(stamp_ns=10_000_000, team_size=2, **common), (0.0, 0.0), ref)
+    three = c.command(_estimate(stamp_ns=20_000_000, team_size=3, **common), (0.0, 0.0), ref)
+    assert two[0] == pytest.approx(5.0 * 2.0 * 0.1 / 2, rel=1e-6)
+    assert three[0] == pytest.approx(5.0 * 2.0 * 0.1 / 3, rel=1e-6)
+    assert c.n == 3 and c.pushing == 3
+    c.command(_estimate(stamp_ns=30_000_000, team_size=0, **common), (0.0, 0.0), ref)
+    assert c.n == 3                                   # 0: unknown, never fewer than counted
+
+
 def test_reference_follower_derives_the_feed_forward_from_the_stamps():
     f = ReferenceFollower()
     f.update(0, (0.0, 0.0), 0.0)

@@ -27,7 +27,8 @@ pattern that needs no estimate at all, so that the estimator gets the data it ne
 Every force is bounded by excite_max. Once every robot's m, J and z_C are flagged converged
 (the estimator's converged bits, held 5 s, and min-flooded over the graph like the settling
 count) all robots switch to the law, for good, with m, J and the friction as they were then.
-Nothing here knows the geometry, the graph beyond the robot's edges, or n beyond num_agents.
+Nothing here knows the geometry, the graph beyond the robot's edges, or n beyond num_agents
+and the robots the estimator's totals count once one joins (team_size).
 
 A death that cuts the graph in parts (the middle robot of a path) leaves the law without a
 model: a part cannot know who still pushes in the others (a robot cut off alone has no rate
@@ -356,6 +357,7 @@ class AgentController:
         team_split: the estimator's AgentEstimator.team_split at this sample."""
         if estimate is None:
             return self._last
+        self._count_joined(estimate.team_size)
         if self._t0 is None:
             self._t0 = estimate.stamp_ns
         t = (estimate.stamp_ns - self._t0) * 1e-9
@@ -390,6 +392,14 @@ class AgentController:
             return self._last       # never a NaN to the actuators (_model should leave none)
         self._last = force
         return force
+
+    def _count_joined(self, team_size: int) -> None:
+        """A robot that joined pushes too, once the estimator's totals count it (team_size):
+        the law's share F / n and n' after a death are then the team's, not the graph file's
+        (its z_i, z_C and sum |z_k|^2 are already about the centroid of all who push)."""
+        if team_size > self.n:
+            self.pushing += team_size - self.n
+            self.n = team_size
 
     def _brake(self, velocity: tuple[float, float]) -> tuple[float, float]:
         """-k v_i within excite_max: its direction is kept, so it still takes energy out."""
