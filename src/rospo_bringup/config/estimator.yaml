@@ -32,7 +32,7 @@
     fit_input_delay: 2
     totals: "tree"              # exact sums up a spanning tree; "consensus": stages 7-8's (set alike everywhere)
     tree_redundancy: 3          # with "tree": stamps each message repeats each way
-    tree_max_lag: 2.0           # s a stamp's totals are waited for, then the consensus' are taken
+    tree_max_lag: 2.0           # s a stamp's totals are waited for at least (longer where the tree's round trip at the lag is), then the consensus' are taken
     tree_patience: 0.15         # s one that newer ones went past is waited for (out of order), then held over
     fit_delay: 2.0
     publish_relative_std: 0.1

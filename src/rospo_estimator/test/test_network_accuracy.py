@@ -270,7 +270,8 @@ def test_a_delay_of_100_ms_with_tree_totals_fits_as_in_lockstep(loss):
     stamp. With messages 9-11 samples late, the consensus' totals carry a tracking error that
     leaves J's and z_C's stds four to five times lockstep's, and J and z_C are first published
     at 54 and 57 s. With the tree's, stage 9's rows carry none: J and z_C are published by
-    35 s (lockstep: 29 s), their stds are lockstep's (J under 1 %, z_C under 3 mm; with the
+    40 s (lockstep: 31 s, with J's std first held within its share for 5 s), their stds are
+    lockstep's (J under 1 %, z_C under 3 mm; with the
     consensus' totals 2.0 % and 8.5 mm), and nothing beyond the lab targets is published.
     Most rows are on the tree's own totals, also with 10 % of the messages lost."""
     network = {"params": {"totals": "tree"}}
@@ -283,7 +284,7 @@ def test_a_delay_of_100_ms_with_tree_totals_fits_as_in_lockstep(loss):
         rows = [r[a] for r in results]
         first_j = next(k for k, e in enumerate(rows) if e is not None and not math.isnan(e.inertia))
         first_c = next(k for k, e in enumerate(rows) if e is not None and not math.isnan(e.z_c[0]))
-        assert max(first_j, first_c) < 35 * sc.rate_hz, (a, first_j, first_c)
+        assert max(first_j, first_c) < 40 * sc.rate_hz, (a, first_j, first_c)
         final = rows[-1]
         assert final.inertia_std / final.inertia < 0.01 and final.z_c_std < 0.003, (a, final)
         agent = network["net"].agents[a]
@@ -298,7 +299,7 @@ def test_delays_of_100_to_200_ms_with_tree_totals_are_fitted_not_held():
     of pairing lag the team's fits held, since the consensus' totals track the turning wrench
     too loosely there: nothing was ever published. The tree's totals are exact at any lag, so
     with them the fits go on up to 0.5 s, and a row whose tree totals never come is a gap
-    rather than one on the consensus' (dropped_rows): m, J and z_C are published within 50 s,
+    rather than one on the consensus' (dropped_rows): m, J and z_C are published within 55 s,
     within the lab targets throughout and within 1 %, 1 % and a third of |z_C| in the last third."""
     for loss in (0.0, 0.1):
         network = {"params": {"totals": "tree"}}
@@ -311,9 +312,36 @@ def test_delays_of_100_to_200_ms_with_tree_totals_are_fitted_not_held():
             rows = [r[a] for r in results]
             first = max(next(k for k, e in enumerate(rows) if e is not None and not math.isnan(value(e)))
                         for value in (lambda e: e.mass, lambda e: e.inertia, lambda e: e.z_c[0]))
-            assert first < 50 * sc.rate_hz, (loss, a, first / sc.rate_hz)
+            assert first < 55 * sc.rate_hz, (loss, a, first / sc.rate_hz)
         for a, (mass, inertia, com, shown) in _published_errors(results, traj).items():
             assert mass < 0.05 and inertia < 0.05 and com < 0.02, (loss, a, mass, inertia, com)
+
+
+def test_on_a_12_robot_path_rooted_at_one_end_the_tree_s_totals_are_waited_for_their_round_trip():
+    """gen_33015: twelve robots on a path at 100 Hz, lab noise, the tree's root (robot 1) at
+    one end, so 11 deep. With messages 9-11 samples late a stamp's totals come back 1.1-2.3 s
+    later; waited for tree_max_lag (2 s) only, a fifth of the rows took the consensus' totals
+    instead, and nothing was published in 90 s. The wait now follows the round trip at the
+    lag (1.5 times 2 (n - 1) hops, 3.6 s here): from 30 s on no row took the consensus'
+    totals (measured), m is published through the last third, J and z_C in part of it, and
+    nothing beyond the lab targets."""
+    from rospo_estimator.sim.generator import scenario
+    sc = scenario(33015, noise="lab")
+    traj = PlatformSimulator(sc).run()
+    n = sc.num_turrets
+    graph = Graph.build(range(1, n + 1), sc.edges)
+    net = LiveNetwork(graph, EstimatorParams(num_agents=n, sample_time=1 / sc.rate_hz), seed=7, max_delay=11,
+                      min_delay=9)
+    results = net.run(agent_samples(traj))
+    assert n == 12 and sorted(a.tree.depth for a in net.agents.values()) == list(range(12))
+    tail = results[2 * len(results) // 3:]
+    for a, agent in net.agents.items():
+        assert agent.tree.history_ns > 3e9, (a, agent.tree.history_ns)
+        rows = [r[a] for r in tail if r[a] is not None]
+        assert np.mean([not math.isnan(e.mass) for e in rows]) > 0.9, a
+        assert any(not math.isnan(e.inertia) and not math.isnan(e.z_c[0]) for e in rows), a
+    for a, (mass, inertia, com, shown) in _published_errors(results, traj).items():
+        assert mass < 0.05 and inertia < 0.05 and com < 0.02, (a, mass, inertia, com)
 
 
 def test_a_delay_of_100_ms_with_each_robot_fitting_alone_holds_the_fits_on_the_consensus_totals():

@@ -80,6 +80,7 @@ _MAX_LAG_TREE = 0.5     # ... with the tree's totals, whose rows the consensus' 
                         # only up to the bound above (see _tree_total)
 _LOSS_TIME = 2.0       # s over which the fraction of input samples lost is averaged ...
 _MAX_LOSS = 0.15       # ... and above which this robot holds the team's fits
+_TREE_WAIT_MARGIN = 1.5  # times the tree's longest round trip at the pairing lag: how long totals are waited for
 # The robots the consensus counts (_step_team_size) are taken for the team once the count has
 # stayed within this of one whole number, more than the team size, for this long, s.
 _COUNT_TOLERANCE = 0.05
@@ -100,6 +101,7 @@ class AgentEstimator:
         self.ts_ns = int(round(p.sample_time * 1e9))
         self._fit_delay = p.samples(p.fit_delay)     # in samples: checked at every sample
         self._hold_ns = int(p.publish_hold * 1e9)
+        self._tree_wait_ns = int(round(p.tree_max_lag * 1e9))
         # The consensus' totals track the turning wrench too loosely beyond _consensus_lag;
         # the tree's are exact at any lag, and the fits then hold only beyond _MAX_LAG_TREE.
         self._consensus_lag = _MAX_LAG_POOLED if p.pool_rotation else _MAX_LAG
@@ -874,6 +876,13 @@ class AgentEstimator:
                 if edge_lag > lag:
                     lag = edge_lag
             self._consensus_late = lag * p.sample_time > self._consensus_lag
+            if self.tree is not None:
+                # A stamp's totals come back after up to 2 (n - 1) hops (a path rooted at one
+                # end), each about this lag: waited for only tree_max_lag, on a 12-robot path
+                # 100 ms late they came too late, the rows took the consensus' totals, and
+                # nothing was published.
+                self.tree.history_ns = max(self._tree_wait_ns, int(
+                    _TREE_WAIT_MARGIN * 2 * (self.team_size - 1) * lag * self.ts_ns))
             degraded = (silent > 0 or self._loss_rate > _MAX_LOSS or lag * p.sample_time > self._max_lag
                         or self._team_incomplete())
             self._own_age = 0 if degraded else self._own_age + 1

@@ -97,9 +97,10 @@ class EstimatorParams:
     # 0.05 -> 0.02 % noise-free, 0.28 -> 0.23 % lab). Set it alike at every robot.
     totals: str = "tree"
     # With totals "tree": the stamps each message repeats each way (one lost message loses
-    # none); how long a robot waits for a stamp's totals before it takes the consensus', s;
-    # and how long for one that newer ones have gone past (it may come out of order) before
-    # it gives it up, s: the fits then hold the last totals over it.
+    # none); how long a robot waits for a stamp's totals before it takes the consensus', s,
+    # at least (longer where the tree's round trip at the messages' lag is: 2 (n - 1) hops,
+    # times 1.5); and how long for one that newer ones have gone past (it may come out of
+    # order) before it gives it up, s: the fits then hold the last totals over it.
     tree_redundancy: int = 3
     tree_max_lag: float = 2.0
     tree_patience: float = 0.15
