@@ -875,7 +875,8 @@ class AgentEstimator:
                 edge_lag = self._edge_lag(m)
                 if edge_lag > lag:
                     lag = edge_lag
-            self._consensus_late = lag * p.sample_time > self._consensus_lag
+            lag_s = lag * p.sample_time
+            self._consensus_late = lag_s > self._consensus_lag
             if self.tree is not None:
                 # A stamp's totals come back after up to 2 (n - 1) hops (a path rooted at one
                 # end), each about this lag: waited for only tree_max_lag, on a 12-robot path
@@ -883,7 +884,7 @@ class AgentEstimator:
                 # nothing was published.
                 self.tree.history_ns = max(self._tree_wait_ns, int(
                     _TREE_WAIT_MARGIN * 2 * (self.team_size - 1) * lag * self.ts_ns))
-            degraded = (silent > 0 or self._loss_rate > _MAX_LOSS or lag * p.sample_time > self._max_lag
+            degraded = (silent > 0 or self._loss_rate > _MAX_LOSS or lag_s > self._max_lag
                         or self._team_incomplete())
             self._own_age = 0 if degraded else self._own_age + 1
             # Each neighbour still heard from, by its newest message, aged by the samples since
@@ -1381,8 +1382,8 @@ class AgentEstimator:
         # claim starts only once the std has been within the share for publish_hold too: a
         # fit's std falls fastest while its first solves still carry a bias it does not see
         # (the pooled J of 12 robots at 50 Hz, 5.1 % low the moment its std reached 2.3 %).
-        # z_C needs no run of its own, since it comes only with a J so claimed: its std near
-        # the share flickers: a 5-s run of it kept a z_C within 1 mm unpublished (gen_33077).
+        # z_C needs no run of its own, since it comes only with a J so claimed: a 5-s run of
+        # its std kept a z_C within 1 mm unpublished through the last third (gen_33077).
         share = p.publish_std_share
         if not self._std_run(0, stamp, inertia_std <= share * p.publish_steady_relative * inertia):
             bits &= ~CONVERGED_INERTIA
