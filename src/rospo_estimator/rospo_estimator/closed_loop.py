@@ -85,6 +85,7 @@ class ClosedLoopRecord:
     estimates: dict = field(default_factory=dict)        # agent -> [(t, m, J, z_c x, z_c y)]
     switched_at: dict = field(default_factory=dict)      # agent -> t it started tracking
     stopped_at: dict = field(default_factory=dict)       # agent -> t it started stopping the load, or None
+    counted: dict = field(default_factory=dict)          # agent -> the robots its law counted at the end (n)
     saturated_fraction: float = 0.0
 
     def rms(self) -> tuple[float, float]:
@@ -131,17 +132,27 @@ def _setup(sc: Scenario, duration, control, profile, limits):
 
 def closed_loop_run(sc: Scenario, duration: float | None = None, control: ControlParams | None = None,
                     estimator: EstimatorParams | None = None, profile=None, kill: tuple[int, float] | None = None,
-                    limits: dict | None = None) -> ClosedLoopRecord:
+                    limits: dict | None = None, join: tuple[int, float, tuple[int, ...]] | None = None) -> ClosedLoopRecord:
     """The robots' closed loop on the scenario's plant. kill=(agent, t): that robot stops
-    sending and pushing at t (its turret idles); the others carry on."""
+    sending and pushing at t (its turret idles); the others carry on. join=(agent, t,
+    neighbours): that robot is in no graph file (the others run with the scenario's graph
+    without it, num_agents one less); its turret idles until t, when its estimator and
+    controller (wait_for_team) start with these neighbours, who hear it from its first message
+    on (as NetworkRunner.join)."""
     duration, control, profile, plant, actuators = _setup(sc, duration, control, profile, limits)
-    graph = Graph.build(range(1, sc.num_turrets + 1), sc.edges)
+    turrets = range(1, sc.num_turrets + 1)
+    joiner = join[0] if join is not None else None
+    graph = Graph.build([a for a in turrets if a != joiner], [e for e in sc.edges if joiner not in e])
     n = len(graph.agents)
     estimator = estimator or estimator_params(sc)
+    if join is not None:
+        estimator = replace(estimator, num_agents=n)
     agents = {a: AgentEstimator(a, graph.neighbors(a), estimator) for a in graph.agents}
     controllers = {a: AgentController(a, graph.neighbors(a), n, control) for a in graph.agents}
-    followers = {a: ReferenceFollower() for a in graph.agents}
-    rec = ClosedLoopRecord(estimates={a: [] for a in graph.agents})
+    followers = {a: ReferenceFollower() for a in turrets}
+    rec = ClosedLoopRecord(estimates={a: [] for a in turrets})
+    heard: dict[int, tuple[int, ...]] = {}          # per robot: the joiner, once it runs
+    started = {a: 0.0 for a in graph.agents}        # a controller's clock starts at its first estimate
     outbox = {}
     steps = int(round(duration * sc.rate_hz))
     for k in range(steps + 1):
@@ -150,14 +161,19 @@ def closed_loop_run(sc: Scenario, duration: float | None = None, control: Contro
         t = truth["t"]
         ref = profile(t)
         dead = kill[0] if kill is not None and t >= kill[1] else None
-        meas = measurements(sample, sc.thrust_coefficient, graph.agents)
+        if join is not None and joiner not in agents and t >= join[1]:
+            agents[joiner] = AgentEstimator(joiner, join[2], estimator)
+            controllers[joiner] = AgentController(joiner, join[2], n, replace(control, wait_for_team=True))
+            heard = {j: (joiner,) for j in join[2]}
+            started[joiner] = t
+        meas = measurements(sample, sc.thrust_coefficient, turrets)
         new_outbox, forces = {}, []
-        for a in graph.agents:
-            if a == dead:
+        for a in turrets:
+            if a == dead or a not in agents:
                 forces.append((0.0, 0.0))
                 continue
             agent = agents[a]
-            inbox = {j: outbox[j] for j in agent.neighbors if j in outbox}
+            inbox = {j: outbox[j] for j in (*agent.neighbors, *heard.get(a, ())) if j in outbox}
             # The dead robot's turret idles, and its sensors still report it: whoever stands
             # for it feeds its (zero) force.
             kept = {j: meas[j] for j in agent.keeping} if agent.keeping else None
@@ -170,13 +186,15 @@ def closed_loop_run(sc: Scenario, duration: float | None = None, control: Contro
                 rec.estimates[a].append((t, est.mass, est.inertia, *est.z_c))
         outbox = new_outbox
         joints, _ = actuators.command(forces, sample.yaw)
-        if dead is not None:
-            joints[dead - 1] = (0.0, 0.0)
+        for idle in (dead, *(a for a in turrets if a not in agents)):
+            if idle is not None:
+                joints[idle - 1] = (0.0, 0.0)
         _record(rec, truth, ref, forces, plant.applied_forces(joints, truth["yaw"]))
         rec.modes.append(sum(c.mode == "track" for c in controllers.values()))
         plant.step(joints)
-    rec.switched_at = {a: c.switched_at for a, c in controllers.items()}
-    rec.stopped_at = {a: c.stopped_at for a, c in controllers.items()}
+    rec.switched_at = {a: None if c.switched_at is None else started[a] + c.switched_at for a, c in controllers.items()}
+    rec.stopped_at = {a: None if c.stopped_at is None else started[a] + c.stopped_at for a, c in controllers.items()}
+    rec.counted = {a: c.n for a, c in controllers.items()}
     rec.saturated_fraction = actuators.saturated / max(1, actuators.commands)
     return rec
 

@@ -167,21 +167,58 @@ def test_a_robot_excites_until_every_robot_has_converged_then_tracks_with_the_va
 
 
 def test_a_robot_that_joined_takes_its_share_once_the_estimator_counts_it():
-    """The graph file says two robots; a third joined, and the estimator's totals count it
-    (team_size 3). Each robot then pushes F / 3, not F / 2: with the file's n the team pushed
-    half as hard again as the law asks."""
+    """The graph file says two robots; a third joined while they excite, and the estimator's
+    totals count it (team_size 3). Each robot then pushes F / 3 once it tracks, not F / 2:
+    with the file's n the team pushed half as hard again as the law asks."""
     c = AgentController(1, [2], 2, ControlParams(observer_velocity=0.0, observer_rate=0.0))
     ref = Reference((0.1, 0.0), 0.0)
     common = dict(mass=5.0, inertia=0.6, z_c=(0.01, 0.0), converged=1 | 2 | 4, z_norm2_sum=0.18, v_c=(0.0, 0.0))
-    c.command(_estimate(team_converged_age=3, team_size=2, **common), (0.0, 0.0), ref)
+    c.command(_estimate(team_size=3, **common), (0.0, 0.0), ref)
+    assert c.mode == EXCITE and c.n == 3 and c.pushing == 3
+    three = c.command(_estimate(stamp_ns=10_000_000, team_converged_age=3, team_size=3, **common), (0.0, 0.0), ref)
     assert c.mode == TRACK
-    two = c.command(_estimate(stamp_ns=10_000_000, team_size=2, **common), (0.0, 0.0), ref)
-    three = c.command(_estimate(stamp_ns=20_000_000, team_size=3, **common), (0.0, 0.0), ref)
-    assert two[0] == pytest.approx(5.0 * 2.0 * 0.1 / 2, rel=1e-6)
     assert three[0] == pytest.approx(5.0 * 2.0 * 0.1 / 3, rel=1e-6)
-    assert c.n == 3 and c.pushing == 3
-    c.command(_estimate(stamp_ns=30_000_000, team_size=0, **common), (0.0, 0.0), ref)
+    c.command(_estimate(stamp_ns=20_000_000, team_size=0, **common), (0.0, 0.0), ref)
     assert c.n == 3                                   # 0: unknown, never fewer than counted
+
+
+def test_a_robot_that_joins_while_the_team_tracks_is_counted_once_the_team_has_converged_again():
+    """Two robots track; a third joins (team_size 3). Until every robot's estimates are
+    converged again (the flooded count drops, then reaches 3) the two keep their model of two:
+    F / 2 each, z_i held and turned by omega, sum |z_k|^2 of before the join, not the
+    consensus' transient (-2659 m^2 at a join on rospo_ideal) nor a z_i about a centroid that
+    counts a robot which does not push yet. Then each pushes F / 3."""
+    c = AgentController(1, [2], 2, ControlParams(observer_velocity=0.0, observer_rate=0.0))
+    ref = Reference((0.1, 0.0), 0.0)
+    common = dict(mass=5.0, inertia=0.6, converged=1 | 2 | 4, v_c=(0.0, 0.0))
+    c.command(_estimate(team_converged_age=3, team_size=2, z_c=(0.01, 0.0), z_norm2_sum=0.18, **common), (0.0, 0.0), ref)
+    assert c.mode == TRACK
+    two = c.command(_estimate(stamp_ns=10_000_000, team_size=2, z_c=(0.01, 0.0), z_norm2_sum=0.18, **common),
+                    (0.0, 0.0), ref)
+    assert two[0] == pytest.approx(5.0 * 2.0 * 0.1 / 2, rel=1e-3)
+    # the join: the count of before it not yet reset, the consensus in its transient
+    joined = c.command(_estimate(stamp_ns=20_000_000, team_size=3, team_converged_age=3, z_i=(0.1, 0.2),
+                                 z_c=(math.nan, math.nan), z_norm2_sum=-2659.0, **common), (0.0, 0.0), ref)
+    assert c.n == 2 and c.pushing == 2
+    assert joined == pytest.approx(two, abs=0.01)
+    c.command(_estimate(stamp_ns=30_000_000, team_size=3, z_i=(0.1, 0.2), z_c=(math.nan, math.nan),
+                        z_norm2_sum=0.26, **common), (0.0, 0.0), ref)
+    assert c.n == 2                                     # not converged again yet
+    back = c.command(_estimate(stamp_ns=40_000_000, team_size=3, team_converged_age=3, z_c=(0.01, 0.0),
+                               z_norm2_sum=0.26, **common), (0.0, 0.0), ref)
+    assert c.n == 3 and c.pushing == 3
+    assert back[0] == pytest.approx(5.0 * 2.0 * 0.1 / 3, rel=1e-3)
+
+
+def test_a_robot_that_waits_for_the_team_pushes_nothing_until_every_robot_has_converged():
+    c = AgentController(3, [2], 2, ControlParams(observer_velocity=0.0, observer_rate=0.0, wait_for_team=True))
+    ref = Reference((0.1, 0.0), 0.0)
+    common = dict(mass=5.0, inertia=0.6, z_c=(0.01, 0.0), converged=1 | 2 | 4, z_norm2_sum=0.18, v_c=(0.0, 0.0),
+                  team_size=3)
+    assert c.command(_estimate(team_converged_age=2, **common), (0.0, 0.0), ref) == (0.0, 0.0)
+    assert c.mode == EXCITE
+    f = c.command(_estimate(stamp_ns=10_000_000, team_converged_age=3, **common), (0.0, 0.0), ref)
+    assert c.mode == TRACK and f[0] == pytest.approx(5.0 * 2.0 * 0.1 / 3, rel=1e-3)
 
 
 def test_reference_follower_derives_the_feed_forward_from_the_stamps():
@@ -291,6 +328,36 @@ def test_a_robot_that_dies_leaves_the_team_and_the_rest_keep_tracking():
     blind = cl.closed_loop_run(sc, kill=(4, 45.0), estimator=cl.estimator_params(sc, neighbor_timeout=1e6))
     v_blind, _ = blind.rms()
     assert v_blind > 5 * v                    # without it (the dead robot never noticed), much worse
+
+
+def test_a_robot_that_joins_while_the_team_excites_switches_with_it_and_the_four_track():
+    """Robot 4 is in no graph file: 1-2-3 excite as a team of three (num_agents 3); at 10 s
+    robot 4 reaches the load and starts, listing 3. The totals count it, the fits start again,
+    and all four switch to the law together, each counting n = 4: they track as the four of
+    the graph file do (0.4 mm/s and 0.6 mrad/s)."""
+    sc = SCENARIOS["rospo_ideal"].with_(duration=90.0)
+    rec = cl.closed_loop_run(sc, join=(4, 10.0, (3,)))
+    switched = [rec.switched_at[a] for a in (1, 2, 3, 4)]
+    assert all(s is not None and s > 10.0 for s in switched) and max(switched) - min(switched) < 0.1, switched
+    assert rec.counted == {1: 4, 2: 4, 3: 4, 4: 4}
+    v, w = rec.rms()
+    assert v < 0.003 and w < 0.01
+
+
+def test_a_robot_that_joins_while_the_team_tracks_leaves_the_tracking_as_it_was():
+    """The three track from about 26 s; robot 4 joins at 50 s. Its excitation, and a law on
+    the estimator's z_i and sum |z_k|^2 through the join, drove the load 30-90 mm/s off its
+    reference for the rest of the run. Now robot 4 pushes nothing until the team's estimates
+    converge again (here they do not: a tracking reference does not excite the fits), and
+    the three keep their model of three: they track within the same bounds as before."""
+    sc = SCENARIOS["rospo_ideal"].with_(duration=90.0)
+    rec = cl.closed_loop_run(sc, join=(4, 50.0, (3,)))
+    assert all(rec.switched_at[a] is not None and rec.switched_at[a] < 40.0 for a in (1, 2, 3))
+    assert rec.switched_at[4] is None and rec.counted[1] == 3
+    t, modes = np.asarray(rec.t), np.asarray(rec.modes)
+    assert set(modes[t > 40.0]) == {3}
+    v, w = rec.rms()
+    assert v < 0.003 and w < 0.01, (v, w)
 
 
 def test_a_robot_whose_death_splits_the_graph_makes_the_others_stop_the_load():

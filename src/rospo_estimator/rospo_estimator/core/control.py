@@ -28,7 +28,9 @@ Every force is bounded by excite_max. Once every robot's m, J and z_C are flagge
 (the estimator's converged bits, held 5 s, and min-flooded over the graph like the settling
 count) all robots switch to the law, for good, with m, J and the friction as they were then.
 Nothing here knows the geometry, the graph beyond the robot's edges, or n beyond num_agents
-and the robots the estimator's totals count once one joins (team_size).
+and the robots the estimator's totals count once one joins (team_size). A robot that joins
+while the others track (wait_for_team) pushes nothing until every robot's estimates are
+converged again, and until then the others keep the model of the team they were.
 
 A death that cuts the graph in parts (the middle robot of a path) leaves the law without a
 model: a part cannot know who still pushes in the others (a robot cut off alone has no rate
@@ -47,6 +49,7 @@ from rospo_estimator.core.messages import Estimate
 from rospo_estimator.core.planar import is_finite, rotate, velocity_at
 
 EXCITE, TRACK, STOP = "excite", "track", "stop"
+_NAN2 = (math.nan, math.nan)
 SPLIT_HOLD = 0.5      # s the team must be found split before the robots stop the load
 BRAKE_TIME = 1.0      # s: the brake's gain is m / (n BRAKE_TIME), the load's own time constant
 
@@ -89,6 +92,11 @@ class ControlParams:
     excite_edge_speed: float = 0.25
     excite_max: float = 2.0
     friction_compensation: bool = True
+    # A robot that starts while the team may already be tracking (one that joins mid-run): it
+    # pushes nothing until the team's estimates, its own included, are converged again (the
+    # flooded count), then the law with the others; its excitation would be a disturbance to
+    # their law, and it has no m or J of its own to push the law with.
+    wait_for_team: bool = False
 
     def __post_init__(self):
         for name in ("gain_velocity", "gain_rate"):
@@ -350,6 +358,9 @@ class AgentController:
         self._observed_t = 0.0
         self._split_since: float | None = None
         self.stopped_at: float | None = None    # t the robot started stopping the load (STOP)
+        self._z_norm2 = math.nan                # sum |z_k|^2 the law last used
+        self._frozen: float | None = None       # ... held from a join while tracking, until the team converges
+        self._unready_since_join = False
 
     def command(self, estimate: Estimate | None, velocity: tuple[float, float], ref: Reference,
                 neighbors: dict | None = None, team_split: bool = False) -> tuple[float, float]:
@@ -357,7 +368,7 @@ class AgentController:
         team_split: the estimator's AgentEstimator.team_split at this sample."""
         if estimate is None:
             return self._last
-        self._count_joined(estimate.team_size)
+        self._count_joined(estimate)
         if self._t0 is None:
             self._t0 = estimate.stamp_ns
         t = (estimate.stamp_ns - self._t0) * 1e-9
@@ -379,7 +390,9 @@ class AgentController:
             # follow the velocity noise, which would bias the fits' regressors (closed-loop
             # identification); z_C keeps coming from the estimator, which turns it with the load.
             self._held = (estimate.mass, estimate.inertia, estimate.friction, estimate.rotational_friction)
-        if self.mode == EXCITE:
+        if self.mode == EXCITE and self.params.wait_for_team:
+            force = (0.0, 0.0)
+        elif self.mode == EXCITE:
             e = estimate
             if math.isfinite(e.omega + e.z_i[0] + e.z_norm2_sum) and e.z_norm2_sum > 0:
                 force = self.excitation.tracking(t, velocity, e.omega, e.z_i, e.z_norm2_sum, self.n)
@@ -393,13 +406,31 @@ class AgentController:
         self._last = force
         return force
 
-    def _count_joined(self, team_size: int) -> None:
+    def _count_joined(self, e: Estimate) -> None:
         """A robot that joined pushes too, once the estimator's totals count it (team_size):
-        the law's share F / n and n' after a death are then the team's, not the graph file's
-        (its z_i, z_C and sum |z_k|^2 are already about the centroid of all who push)."""
-        if team_size > self.n:
-            self.pushing += team_size - self.n
-            self.n = team_size
+        the law's share F / n and n' after a death are then the team's, not the graph file's.
+        While the team excites, at once. While it tracks, the joiner pushes nothing until the
+        team's estimates are converged again (wait_for_team), and in between the estimator's
+        z_i and z_C move to the new team's centroid once the joiner's kinematics settle, and
+        sum |z_k|^2 goes through the consensus' transient (to -2659 m^2 at the join on
+        rospo_ideal): so the law keeps the team it had, its model frozen (z_i and z_C held and
+        turned by omega, sum |z_k|^2 as before the join), and takes the new team's once the
+        flooded count says every robot's estimates are converged again."""
+        size = e.team_size
+        if size <= self.n:
+            return
+        if self.mode == TRACK:
+            if self._frozen is None:
+                self._frozen = self._z_norm2
+                self._unready_since_join = False
+            if not _ready(e, size):
+                self._unready_since_join = True
+                return
+            if not self._unready_since_join:
+                return         # the converged count of before the join, not yet reset
+            self._frozen = None
+        self.pushing += size - self.n
+        self.n = size
 
     def _brake(self, velocity: tuple[float, float]) -> tuple[float, float]:
         """-k v_i within excite_max: its direction is kept, so it still takes energy out."""
@@ -441,6 +472,8 @@ class AgentController:
         """The estimates, the last converged m, J, z_C standing in where they went NaN (z_C
         turned on by omega since)."""
         omega = e.omega
+        if self._frozen is not None:
+            return self._frozen_model(velocity, omega, t)
         if not (math.isfinite(omega) and math.isfinite(e.z_norm2_sum) and e.z_norm2_sum > 0 and self._held):
             return None
         z_c = self._z_c.update(e.z_c, omega, t)
@@ -458,7 +491,20 @@ class AgentController:
             if got is None:
                 return None
             z_i, z_c, z_norm2, v_c = got
+        else:
+            self._z_norm2 = z_norm2
         return LoadModel(mass, inertia, z_c, z_i, z_norm2, v_c, omega, friction, rotational_friction)
+
+    def _frozen_model(self, velocity, omega: float, t: float) -> LoadModel | None:
+        """The model of the team from before a join (_count_joined): z_i and z_C as they were,
+        turned by omega since, its sum |z_k|^2; v_C from this robot's velocity."""
+        z_c = self._z_c.update(_NAN2, omega, t)
+        z_i = self._z_i.update(_NAN2, omega, t)
+        if not (math.isfinite(omega) and self._frozen > 0.0) or z_c is None or z_i is None:
+            return None
+        v_c = velocity_at(velocity, omega, (z_i[0] + z_c[0], z_i[1] + z_c[1]))
+        mass, inertia, friction, rotational_friction = self._held
+        return LoadModel(mass, inertia, z_c, z_i, self._frozen, v_c, omega, friction, rotational_friction)
 
     def _without(self, e: Estimate, z_i, z_c, velocity, omega: float):
         """The law for the robots still pushing, once some are known gone (the estimator floods
