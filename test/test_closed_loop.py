@@ -46,9 +46,28 @@ def test_closed_loop_command_runs_the_graph_like_the_in_process_loop(tmp_path):
     assert np.abs(truth["omega"] - np.asarray(rec.omega)).max() < 1e-9
 
 
+def test_a_robot_that_joins_the_live_graph_while_the_team_excites_switches_with_it(tmp_path):
+    """Live: agents 1-3 start as a team of three (graph and num_agents without 4); agent 4
+    starts 10 s in (-p wait_for_team:=true), announces itself, and its neighbour takes it in.
+    The team counts four, identifies the load again, and all four switch to the law together
+    and track (measured 0.7 mm/s and 0.7 mrad/s; the in-process loop 0.3 and 0.6)."""
+    out = tmp_path / "run"
+    done = rospo("closed-loop", "--scenario", "rospo_ideal", "--duration", "90", "--live", "--join", "4@10",
+                 "--no-plots", "--out", out, timeout=400)
+    assert done.returncode == 0, done.stdout + done.stderr
+    assert "started agent_4 at t = 10 s" in done.stdout
+    metrics = json.loads((out / "metrics.json").read_text())
+    switched = [metrics["switched_at_s"][str(a)] for a in (1, 2, 3, 4)]
+    assert None not in switched and min(switched) > 10.0 and max(switched) - min(switched) < 0.5, switched
+    assert metrics["tracking"]["v_c_rms"] < 0.005 and metrics["tracking"]["omega_rms"] < 0.01, metrics["tracking"]
+    assert "agent 4 joins as a neighbour" in (out / "logs" / "agent_3.log").read_text()
+
+
 def test_closed_loop_refuses_a_kill_in_lockstep_and_an_unknown_scenario(tmp_path):
     done = rospo("closed-loop", "--kill", "2@10", "--out", tmp_path / "a", timeout=60)
     assert done.returncode != 0 and "--kill needs --live" in done.stderr + done.stdout
+    done = rospo("closed-loop", "--join", "4@10", "--out", tmp_path / "c", timeout=60)
+    assert done.returncode != 0 and "--join needs --live" in done.stderr + done.stdout
     done = rospo("closed-loop", "--scenario", "nowhere", "--out", tmp_path / "b", timeout=60)
     assert done.returncode != 0 and "unknown scenario 'nowhere'" in done.stderr + done.stdout
 

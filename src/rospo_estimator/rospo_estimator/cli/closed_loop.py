@@ -76,7 +76,8 @@ def cmd_closed_loop(args) -> None:
 
     from rospo_bringup.launcher import Launched
     from rospo_estimator import closed_loop as cl
-    from rospo_estimator.cli.ros import _parse_kill, _write_raw
+    from rospo_estimator.cli.ros import _joining_spec, _parse_kill, _write_raw
+    from rospo_estimator.core.graph import Graph
     from rospo_estimator.nodes.util import fast_executor, middleware_defaults
     from rospo_estimator.sim.generator import by_name
 
@@ -91,6 +92,11 @@ def cmd_closed_loop(args) -> None:
         _fail("--kill needs --live: in lockstep every robot waits for its neighbours, so a dead one stops the run")
     if kill and kill[0] not in range(1, sc.num_turrets + 1):
         _fail(f"--kill: scenario {sc.name} has robots 1..{sc.num_turrets}, not {kill[0]}")
+    join = _parse_kill(args.join, "--join")
+    if join and mode == "lockstep":
+        _fail("--join needs --live: in lockstep every robot waits for its neighbours, so one not yet started stops the run")
+    if join and kill:
+        _fail("--join and --kill: one fault at a time")
     out = Path(args.out)
     if (out / "bag").exists() or (out / "truth.npz").exists():
         _fail(f"{out} holds a run already; choose another --out")
@@ -103,6 +109,13 @@ def cmd_closed_loop(args) -> None:
     control = cl.excitation_for(sc, limits["rotor_speed_max"])
     specs = closed_loop_specs(sc, out, mode, control, limits)
     n = sc.num_turrets
+    joining = None
+    if join:
+        # As `play --join`: the others run as a team without it; it waits for the team before it pushes.
+        joining = _joining_spec(specs, Graph.build(range(1, n + 1), sc.edges), None, join, (), None)
+        joining.parameters["wait_for_team"] = True
+        specs.remove(joining)
+        specs[0].parameters["late_agent"] = join[0]
     topics = dict(RECORDED)
     for i in range(1, n + 1):
         topics[f"/agent_{i}/estimate"] = bags.LOAD_ESTIMATE
@@ -135,6 +148,10 @@ def cmd_closed_loop(args) -> None:
             now = time.monotonic()
             if now - recorder.last_progress > STALL_S:
                 _fail(f"no new sample for {STALL_S:g} s after {recorder.com_twists} of {steps}; logs in {out / 'logs'}")
+            if joining is not None and recorder.com_twists >= join[1] * sc.rate_hz:
+                launched.start(joining)
+                joining = None
+                print(f"rospo closed-loop: started agent_{join[0]} at t = {join[1]:g} s (it joins the team)", flush=True)
             if kill and not killed and recorder.com_twists >= kill[1] * sc.rate_hz:
                 launched.kill(f"agent_{kill[0]}")
                 killed = True
@@ -154,6 +171,7 @@ def cmd_closed_loop(args) -> None:
         rclpy.try_shutdown()
     _write_raw(out / "bag", recorder.messages)
     metrics = score(sc, out, recorder.messages, control, limits, kill, args)
+    metrics["join"] = list(join) if join else None
     metrics["wall_time_s"] = elapsed
     metrics["recorded_samples"] = recorder.com_twists           # of steps: what the bag holds
     metrics["samples_per_s"] = steps / elapsed
@@ -169,9 +187,12 @@ def cmd_closed_loop(args) -> None:
 
 def _switch_text(metrics) -> str:
     at = list(metrics["switched_at_s"].values())
-    if None in at:
+    if all(v is None for v in at):
         return "never (not every robot's estimates converged: the robots kept exciting)"
-    return f"{min(at):.1f}-{max(at):.1f} s"
+    never = [a for a, v in metrics["switched_at_s"].items() if v is None]
+    shown = [v for v in at if v is not None]
+    return f"{min(shown):.1f}-{max(shown):.1f} s" + (f" (agent {', '.join(never)} never: its estimates did not "
+                                                      f"converge while it ran)" if never else "")
 
 
 def score(sc, out: Path, messages, control, limits, kill, args) -> dict:
@@ -327,6 +348,9 @@ def add_command(sub) -> None:
     p.add_argument("--out", required=True, help="run directory: metrics.json, plots, bag/, logs/")
     p.add_argument("--live", action="store_true", help="the simulator in real time instead of lockstep")
     p.add_argument("--kill", metavar="AGENT@SECONDS", help="with --live: kill one robot's agent at that time")
+    p.add_argument("--join", metavar="AGENT@SECONDS",
+                   help="with --live: start one robot's agent only then, outside the others' graph file "
+                        "(-p wait_for_team:=true: it pushes nothing until every robot has converged again)")
     p.add_argument("--rotor-speed-max", type=float, metavar="RAD_S",
                    help="the platform's rotor limit (default: thrust for 0.3 g of the load's weight over the robots)")
     p.add_argument("--no-plots", action="store_true")

@@ -412,9 +412,11 @@ class AgentNode(Node):
             self._trace.close()
         if self.controller is not None:
             at, stop = self.controller.switched_at, self.controller.stopped_at
+            waiting = self.controller.params.wait_for_team
             self.get_logger().info(f"agent {self.agent_id}: control " + (
                 f"tracking from t = {at:.1f} s, stopping the load from {stop:.1f} s (the team was cut in parts)"
-                if stop is not None else f"tracking since t = {at:.1f} s" if at is not None
+                if stop is not None else f"tracking since t = {at:.1f} s (from its first input)" if at is not None
+                else "still waiting for the team, pushing nothing (not every robot converged)" if waiting
                 else "still exciting (not every robot converged)"))
         self.get_logger().info(f"agent {self.agent_id}: {c.sample} samples handled, {c.rejected_samples} "
                                f"rejected, {c.rejected_messages} neighbour messages rejected")

@@ -9,8 +9,8 @@ be. mode lockstep: sample k+1 goes out once the joint commands for sample k are 
 each pushed by the newest commands. With reference:=profile it also publishes the closed-loop
 run's reference on /rospo/reference, on the samples' stamps; /rospo/sim/com_twist carries the
 true CoM velocity and rate for recording. It waits for the bridge and every robot's
-force_command publisher before its first sample, and writes the truth to truth_file (npz) when
-the run ends.
+force_command publisher (but late_agent's, one that joins mid-run) before its first sample,
+and writes the truth to truth_file (npz) when the run ends.
 """
 import math
 import time
@@ -40,6 +40,8 @@ class PlatformSimNode(Node):
         reference = self.declare_parameter("reference", "profile").value
         self.truth_file = self.declare_parameter("truth_file", "").value
         self.start_delay = self.declare_parameter("start_delay", 2.0).value
+        # A robot that joins mid-run (closed-loop --join): not waited for; its turret idles until it commands.
+        self.late_agent = self.declare_parameter("late_agent", 0).value
         if self.mode not in qos.MODES:
             raise SystemExit(f"platform_sim: mode must be one of {qos.MODES}, got {self.mode!r}")
         if reference not in ("profile", "none"):
@@ -82,7 +84,7 @@ class PlatformSimNode(Node):
         present = (self.count_subscribers(bags.turret_twist(self.turrets[0])) > 0
                    and self.count_publishers(bags.JOINT_COMMANDS) > 0
                    and all(self.count_publishers(f"/agent_{i}/force_command") > 0
-                           for i in range(1, self.sc.num_turrets + 1)))
+                           for i in range(1, self.sc.num_turrets + 1) if i != self.late_agent))
         if not present:
             self._ready_since = None
             return
