@@ -132,13 +132,15 @@ def _setup(sc: Scenario, duration, control, profile, limits):
 
 def closed_loop_run(sc: Scenario, duration: float | None = None, control: ControlParams | None = None,
                     estimator: EstimatorParams | None = None, profile=None, kill: tuple[int, float] | None = None,
-                    limits: dict | None = None, join: tuple[int, float, tuple[int, ...]] | None = None) -> ClosedLoopRecord:
+                    limits: dict | None = None, join: tuple[int, float, tuple[int, ...]] | None = None,
+                    restart: tuple[int, float] | None = None) -> ClosedLoopRecord:
     """The robots' closed loop on the scenario's plant. kill=(agent, t): that robot stops
     sending and pushing at t (its turret idles); the others carry on. join=(agent, t,
     neighbours): that robot is in no graph file (the others run with the scenario's graph
     without it, num_agents one less); its turret idles until t, when its estimator and
     controller (wait_for_team) start with these neighbours, who hear it from its first message
-    on (as NetworkRunner.join)."""
+    on (as NetworkRunner.join). restart=(agent, t): that robot's estimator and controller
+    (wait_for_team) start again from nothing at t, as a process killed and started again."""
     duration, control, profile, plant, actuators = _setup(sc, duration, control, profile, limits)
     turrets = range(1, sc.num_turrets + 1)
     joiner = join[0] if join is not None else None
@@ -166,6 +168,12 @@ def closed_loop_run(sc: Scenario, duration: float | None = None, control: Contro
             controllers[joiner] = AgentController(joiner, join[2], n, replace(control, wait_for_team=True))
             heard = {j: (joiner,) for j in join[2]}
             started[joiner] = t
+        if restart is not None and t >= restart[1] and started.get(restart[0]) == 0.0:
+            a = restart[0]
+            agents[a] = AgentEstimator(a, graph.neighbors(a), estimator)
+            controllers[a] = AgentController(a, graph.neighbors(a), n, replace(control, wait_for_team=True))
+            started[a] = t
+            outbox.pop(a, None)
         meas = measurements(sample, sc.thrust_coefficient, turrets)
         new_outbox, forces = {}, []
         for a in turrets:
