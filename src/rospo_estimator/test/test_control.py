@@ -360,6 +360,19 @@ def test_a_robot_that_joins_while_the_team_tracks_leaves_the_tracking_as_it_was(
     assert v < 0.003 and w < 0.01, (v, w)
 
 
+def test_a_robot_that_joins_while_the_load_only_translates_leaves_its_neighbours_rate_alone():
+    """rospo_noisy: the three track; robot 4 joins at 60 s listing robot 1, while the load moves
+    in a straight line (the turn comes at 66 s). The new edge's length came from noise, and once
+    the load turned, robot 1's rate was 8.8 mrad/s off on average (46 RMS) for 5 s, and the
+    loop 4.7 mrad/s off over the last third; a joined edge now gives its rate once its length
+    has settled: 2.0 mrad/s (no join: 1.5)."""
+    sc = SCENARIOS["rospo_noisy"].with_(duration=90.0)
+    rec = cl.closed_loop_run(sc, join=(4, 60.0, (1,)))
+    assert rec.switched_at[4] is None and rec.counted[1] == 3
+    v, w = rec.rms()
+    assert v < 0.003 and w < 0.003, (v, w)
+
+
 def test_a_robot_whose_death_splits_the_graph_makes_the_others_stop_the_load():
     """Robot 2 of the path dies at 60 s, the load moving at 0.15 m/s: robot 1 is cut off (no
     edge left, no rate) and robots 3 and 4 cannot tell whether it still pushes. The law has no
