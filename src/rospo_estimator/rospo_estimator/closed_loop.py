@@ -168,8 +168,9 @@ def closed_loop_run(sc: Scenario, duration: float | None = None, control: Contro
             controllers[joiner] = AgentController(joiner, join[2], n, replace(control, wait_for_team=True))
             heard = {j: (joiner,) for j in join[2]}
             started[joiner] = t
-        if restart is not None and t >= restart[1] and started.get(restart[0]) == 0.0:
+        if restart is not None and t >= restart[1]:
             a = restart[0]
+            restart = None
             agents[a] = AgentEstimator(a, graph.neighbors(a), estimator)
             controllers[a] = AgentController(a, graph.neighbors(a), n, replace(control, wait_for_team=True))
             started[a] = t

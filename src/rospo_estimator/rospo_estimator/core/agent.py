@@ -525,26 +525,26 @@ class AgentEstimator:
             queued[:] = waiting
         rates = []
         stamps = 0
+        # An edge added mid-run gives its rate only once its length has settled, or where no
+        # other edge gives one: one that joins while the load only translates gets a length
+        # from noise, and when the load turned robot 1's rate was 8.8 mrad/s off on average,
+        # 46 RMS, for 5 s (rospo_noisy's closed loop, robot 4 joining at 60 s).
         held = self._joined_edges
+        unsettled: list[tuple[float, int]] = []
         for j, e in self.edges.items():
             edge_stamp = self._edge_stamp.get(j, 0)
-            if e.ready and stamp - edge_stamp <= self.timeout_ns and (not held or j not in held or e.measured):
+            if e.ready and stamp - edge_stamp <= self.timeout_ns:
+                if held and j in held and not e.measured:
+                    unsettled.append((e.omega, edge_stamp))
+                    continue
                 rates.append(e.omega)
                 stamps += edge_stamp
         if held:
-            # An edge added mid-run gives its rate only once its length has settled (or where
-            # no other edge gives one): one that joins while the load only translates gets a
-            # length from noise, and when the load turned robot 1's rate was 8.8 mrad/s off on
-            # average, 46 RMS, for 5 s (rospo_noisy's closed loop, robot 4 joining at 60 s).
-            for j in [j for j in held if self.edges[j].measured]:
-                held.discard(j)
+            held.difference_update([j for j in held if self.edges[j].measured])
             if not rates:
-                for j in held:
-                    e = self.edges[j]
-                    edge_stamp = self._edge_stamp.get(j, 0)
-                    if e.ready and stamp - edge_stamp <= self.timeout_ns:
-                        rates.append(e.omega)
-                        stamps += edge_stamp
+                for rate, edge_stamp in unsettled:
+                    rates.append(rate)
+                    stamps += edge_stamp
         return rates, stamps // len(rates) if rates else 0
 
     def _step_turned(self, stamp: int, previous: int) -> None:

@@ -470,41 +470,31 @@ class AgentController:
 
     def _model(self, e: Estimate, velocity, t: float) -> LoadModel | None:
         """The estimates, the last converged m, J, z_C standing in where they went NaN (z_C
-        turned on by omega since)."""
+        turned on by omega since). While a join froze the model (_count_joined), the team of
+        before: z_i and z_C held and turned, its sum |z_k|^2, v_C from this robot's velocity."""
         omega = e.omega
-        if self._frozen is not None:
-            return self._frozen_model(velocity, omega, t)
-        if not (math.isfinite(omega) and math.isfinite(e.z_norm2_sum) and e.z_norm2_sum > 0 and self._held):
+        frozen = self._frozen is not None
+        z_norm2 = self._frozen if frozen else e.z_norm2_sum
+        if not (math.isfinite(omega) and math.isfinite(z_norm2) and z_norm2 > 0 and self._held):
             return None
-        z_c = self._z_c.update(e.z_c, omega, t)
+        z_c = self._z_c.update(_NAN2 if frozen else e.z_c, omega, t)
         # z_i goes unpublished for a while where the estimator cannot vouch for it (its spread,
         # an edge's sign lost over a gap): held as z_C is. Fed as NaN, it made the law's force
         # NaN (once in a live run).
-        z_i = self._z_i.update(e.z_i, omega, t)
+        z_i = self._z_i.update(_NAN2 if frozen else e.z_i, omega, t)
         if z_c is None or z_i is None:
             return None
-        v_c = e.v_c if math.isfinite(e.v_c[0]) else velocity_at(velocity, omega, (z_i[0] + z_c[0], z_i[1] + z_c[1]))
+        v_c = e.v_c if not frozen and math.isfinite(e.v_c[0]) else \
+            velocity_at(velocity, omega, (z_i[0] + z_c[0], z_i[1] + z_c[1]))
         mass, inertia, friction, rotational_friction = self._held
-        z_norm2 = e.z_norm2_sum
-        if e.departed:
+        if not frozen and e.departed:
             got = self._without(e, z_i, z_c, velocity, omega)
             if got is None:
                 return None
             z_i, z_c, z_norm2, v_c = got
-        else:
+        elif not frozen:
             self._z_norm2 = z_norm2
         return LoadModel(mass, inertia, z_c, z_i, z_norm2, v_c, omega, friction, rotational_friction)
-
-    def _frozen_model(self, velocity, omega: float, t: float) -> LoadModel | None:
-        """The model of the team from before a join (_count_joined): z_i and z_C as they were,
-        turned by omega since, its sum |z_k|^2; v_C from this robot's velocity."""
-        z_c = self._z_c.update(_NAN2, omega, t)
-        z_i = self._z_i.update(_NAN2, omega, t)
-        if not (math.isfinite(omega) and self._frozen > 0.0) or z_c is None or z_i is None:
-            return None
-        v_c = velocity_at(velocity, omega, (z_i[0] + z_c[0], z_i[1] + z_c[1]))
-        mass, inertia, friction, rotational_friction = self._held
-        return LoadModel(mass, inertia, z_c, z_i, self._frozen, v_c, omega, friction, rotational_friction)
 
     def _without(self, e: Estimate, z_i, z_c, velocity, omega: float):
         """The law for the robots still pushing, once some are known gone (the estimator floods
