@@ -50,7 +50,7 @@ def test_a_robot_that_joins_the_live_graph_while_the_team_excites_switches_with_
     """Live: agents 1-3 start as a team of three (graph and num_agents without 4); agent 4
     starts 10 s in (-p wait_for_team:=true), announces itself, and its neighbour takes it in.
     The team counts four, identifies the load again, and all four switch to the law together
-    and track (measured 0.7 mm/s and 0.7 mrad/s; the in-process loop 0.3 and 0.6)."""
+    and track (measured 0.7 mm/s and 0.7 mrad/s; the in-process loop 0.7 and 0.6)."""
     out = tmp_path / "run"
     done = rospo("closed-loop", "--scenario", "rospo_ideal", "--duration", "90", "--live", "--join", "4@10",
                  "--no-plots", "--out", out, timeout=400)

@@ -333,8 +333,8 @@ def test_a_robot_that_dies_leaves_the_team_and_the_rest_keep_tracking():
 def test_a_robot_that_joins_while_the_team_excites_switches_with_it_and_the_four_track():
     """Robot 4 is in no graph file: 1-2-3 excite as a team of three (num_agents 3); at 10 s
     robot 4 reaches the load and starts, listing 3. The totals count it, the fits start again,
-    and all four switch to the law together, each counting n = 4: they track as the four of
-    the graph file do (0.4 mm/s and 0.6 mrad/s)."""
+    and all four switch to the law together, each counting n = 4: they track about as the
+    four of the graph file do (0.7 mm/s and 0.6 mrad/s, against 0.4 and 0.6)."""
     sc = SCENARIOS["rospo_ideal"].with_(duration=90.0)
     rec = cl.closed_loop_run(sc, join=(4, 10.0, (3,)))
     switched = [rec.switched_at[a] for a in (1, 2, 3, 4)]
